@@ -1,0 +1,103 @@
+"""The application factory: settings in, a FastAPI app out.
+
+The lifespan opens the SQLite store, the worker pool, the progress channel and the job
+runner (re-queueing unfinished jobs), seeds an empty database, and closes them all.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI, Security
+from fastapi.openapi.utils import get_openapi
+
+from service.auth import ApiKeyMiddleware, bearer_scheme
+from service.handlers import install_exception_handlers
+from service.limits import UploadLimitMiddleware
+from service.pool import WorkerPool
+from service.problems import PROBLEM_MEDIA_TYPE
+from service.progress import ProgressHub
+from service.routes import health, libraries, primitives, recordings, segmentations
+from service.runner import JobRunner
+from service.schemas import PrimitiveImport
+from service.seed import seed_default_libraries
+from service.settings import Settings
+from service.store import Store
+from service.version import VERSION
+
+logger = logging.getLogger(__name__)
+
+DESCRIPTION = """Segment motion-capture recordings (CSV or MCAP) into Dynamic Movement
+Primitives (Meier, Theodorou & Schaal 2012), recognise each piece against a library of
+primitives and learn new ones. Errors are `application/problem+json` (RFC 9457)."""
+
+
+@asynccontextmanager
+async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+    """Open the store, pool, progress channel and runner; close them at shutdown."""
+    settings: Settings = app.state.settings
+    store = Store(settings.db)
+    pool = WorkerPool(settings.workers)
+    progress = ProgressHub()
+    progress.start()
+    runner = JobRunner(
+        store, pool, progress, consumers=settings.workers, max_bytes=settings.max_upload_bytes
+    )
+    app.state.store, app.state.pool, app.state.runner = store, pool, runner
+    try:
+        if settings.seed_libraries:
+            await seed_default_libraries(store, pool)
+        await runner.start()
+        logger.info(
+            "dmpseg %s ready: db=%s workers=%d auth=%s",
+            VERSION,
+            settings.db,
+            settings.workers,
+            "on" if settings.api_keys else "off",
+        )
+        yield
+    finally:
+        await runner.stop()
+        pool.shutdown()
+        progress.stop()
+        store.close()
+
+
+def _problem_openapi(app: FastAPI) -> dict[str, Any]:
+    """OpenAPI with error bodies declared as ``application/problem+json``."""
+    if app.openapi_schema:
+        return app.openapi_schema
+    schema = get_openapi(
+        title=app.title, version=app.version, description=app.description, routes=app.routes
+    )
+    for path in schema.get("paths", {}).values():
+        for operation in path.values():
+            for code, response in operation.get("responses", {}).items():
+                content = response.get("content", {})
+                if code[0] in "45" and "application/json" in content:
+                    content[PROBLEM_MEDIA_TYPE] = content.pop("application/json")
+    schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+    schemas["PrimitiveImport"] = PrimitiveImport.model_json_schema(
+        ref_template="#/components/schemas/{model}"
+    )
+    app.openapi_schema = schema
+    return schema
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app for ``settings`` (read from ``DMPSEG_*`` variables if omitted)."""
+    settings = settings or Settings()
+    app = FastAPI(title="dmpseg", version=VERSION, description=DESCRIPTION, lifespan=lifespan)
+    app.state.settings = settings
+    secured = [Security(bearer_scheme)]
+    app.include_router(health.router)
+    for module in (libraries, primitives, recordings, segmentations):
+        app.include_router(module.router, dependencies=secured)
+    install_exception_handlers(app)
+    app.add_middleware(UploadLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(ApiKeyMiddleware, keys=settings.api_keys)
+    app.openapi = lambda: _problem_openapi(app)  # type: ignore[method-assign]
+    return app

@@ -1,0 +1,51 @@
+"""Bearer-key authentication (pure ASGI middleware) when ``DMPSEG_API_KEYS`` is set.
+
+Every path but ``/health`` needs ``Authorization: Bearer <key>``; keys are compared with
+:func:`hmac.compare_digest` and never logged. The check runs before the body is read.
+"""
+
+from __future__ import annotations
+
+import hmac
+
+from fastapi.security import HTTPBearer
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from service.limits import send_problem
+from service.problems import make_problem
+
+#: Declares the scheme in OpenAPI; enforcement is :class:`ApiKeyMiddleware`.
+bearer_scheme = HTTPBearer(auto_error=False, description="An API key from DMPSEG_API_KEYS")
+
+OPEN_PATHS = frozenset({"/health"})
+
+
+def key_is_valid(presented: str, keys: list[str]) -> bool:
+    """Whether ``presented`` equals one of ``keys``, comparing every key in constant time."""
+    presented_bytes = presented.encode()
+    matches = [hmac.compare_digest(presented_bytes, key.encode()) for key in keys]
+    return any(matches)
+
+
+class ApiKeyMiddleware:
+    """Answer 401 unless the request carries one of ``keys`` as a bearer token."""
+
+    def __init__(self, app: ASGIApp, keys: list[str]) -> None:
+        self.app = app
+        self.keys = list(keys)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http" or not self.keys or scope["path"] in OPEN_PATHS:
+            await self.app(scope, receive, send)
+            return
+        header = b""
+        for name, value in scope.get("headers", []):
+            if name == b"authorization":
+                header = value
+        scheme, _, token = header.decode("latin-1").partition(" ")
+        if scheme.lower() == "bearer" and token and key_is_valid(token.strip(), self.keys):
+            await self.app(scope, receive, send)
+            return
+        detail = "missing bearer token" if not header else "the bearer token is not a valid API key"
+        problem = make_problem(401, "unauthorized", "Unauthorized", detail)
+        await send_problem(send, problem, [(b"www-authenticate", b'Bearer realm="dmpseg"')])

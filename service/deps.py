@@ -1,0 +1,77 @@
+"""Typed dependencies: the objects the lifespan opened, looked-up resources, reader fields."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import Depends, Form, Path, Request
+
+from service.pool import WorkerPool
+from service.runner import JobRunner
+from service.settings import Settings
+from service.store import LibraryRecord, Store
+
+
+def get_settings(request: Request) -> Settings:
+    """The app's validated settings."""
+    return request.app.state.settings
+
+
+def get_store(request: Request) -> Store:
+    """The SQLite store opened by the lifespan."""
+    return request.app.state.store
+
+
+def get_pool(request: Request) -> WorkerPool:
+    """The worker pool opened by the lifespan."""
+    return request.app.state.pool
+
+
+def get_runner(request: Request) -> JobRunner:
+    """The job runner started by the lifespan."""
+    return request.app.state.runner
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+StoreDep = Annotated[Store, Depends(get_store)]
+PoolDep = Annotated[WorkerPool, Depends(get_pool)]
+RunnerDep = Annotated[JobRunner, Depends(get_runner)]
+
+
+def get_library(
+    store: StoreDep, lib: Annotated[str, Path(description="Library name")]
+) -> LibraryRecord:
+    """The library named in the path (404 if absent)."""
+    return store.libraries.get(lib)
+
+
+LibraryDep = Annotated[LibraryRecord, Depends(get_library)]
+
+
+def parse_columns(columns: str | None) -> list[str] | None:
+    """``"x, y"`` -> ``["x", "y"]``; ``None`` or blank -> ``None``."""
+    if columns is None or not columns.strip():
+        return None
+    return [c.strip() for c in columns.split(",") if c.strip()]
+
+
+def reader_fields(
+    topic: Annotated[str | None, Form(description="MCAP topic to read")] = None,
+    body: Annotated[str | None, Form(description="Rigid body or marker to read")] = None,
+    columns: Annotated[
+        str | None, Form(description="CSV position columns, comma-separated", examples=["x,y"])
+    ] = None,
+    rate: Annotated[
+        float | None, Form(gt=0, le=100_000, description="Resample to this rate (Hz)")
+    ] = None,
+) -> dict[str, Any]:
+    """The reader fields of a multipart upload as plain ``ReadOptions`` keyword values."""
+    return {
+        "topic": topic or None,
+        "body": body or None,
+        "columns": parse_columns(columns),
+        "rate": rate,
+    }
+
+
+ReaderDep = Annotated[dict[str, Any], Depends(reader_fields)]

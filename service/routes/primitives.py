@@ -1,0 +1,276 @@
+"""``/libraries/{lib}/primitives``: train, import, list, show, rename, delete, roll out."""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query, Request, Response, status
+from fastapi.exceptions import RequestValidationError
+from pydantic import BaseModel, Field, ValidationError
+from starlette.datastructures import UploadFile
+
+from service import tasks
+from service.deps import LibraryDep, PoolDep, SettingsDep, StoreDep, parse_columns
+from service.pool import WorkerCrashedError
+from service.problems import ApiProblem, InvalidInputProblem, raise_problem
+from service.routes import problem_responses
+from service.schemas import (
+    PrimitiveDetail,
+    PrimitiveImport,
+    PrimitiveList,
+    PrimitivePublic,
+    PrimitiveUpdate,
+    RolloutRequest,
+    RolloutResponse,
+)
+from service.store import LibraryRecord, PrimitiveRecord
+
+router = APIRouter(
+    prefix="/libraries/{lib}/primitives", tags=["primitives"], responses=problem_responses(401, 404)
+)
+
+MAX_ROLLOUT_STEPS = 1_000_000
+
+
+class TrainingForm(BaseModel):
+    """The non-file fields of the multipart training form."""
+
+    name: str = Field(min_length=1, max_length=100)
+    n_basis: int = Field(default=20, ge=2, le=200)
+    topic: str | None = None
+    body: str | None = None
+    columns: str | None = None
+    rate: float | None = Field(default=None, gt=0, le=100_000)
+
+
+def summary_document(record: PrimitiveRecord) -> PrimitivePublic:
+    """The public summary of a primitive."""
+    return PrimitivePublic(
+        id=record.id,
+        library=record.library,
+        name=record.name,
+        dof=record.dof,
+        n_basis=record.n_basis,
+        origin=record.origin,
+        created_at=record.created_at,  # type: ignore[arg-type]
+    )
+
+
+def detail_document(record: PrimitiveRecord) -> PrimitiveDetail:
+    """The full export document of a primitive."""
+    return PrimitiveDetail(**summary_document(record).model_dump(), parameters=record.parameters)
+
+
+@router.get("", response_model=PrimitiveList, summary="List a library's primitives")
+def list_primitives(
+    library: LibraryDep,
+    store: StoreDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> PrimitiveList:
+    """A page of the library's primitives, oldest first."""
+    items, total = store.primitives.list(library.name, limit=limit, offset=offset)
+    return PrimitiveList(
+        items=[summary_document(r) for r in items], total=total, limit=limit, offset=offset
+    )
+
+
+_CREATE_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["name", "demonstrations"],
+                    "properties": {
+                        "name": {"type": "string"},
+                        "demonstrations": {
+                            "type": "array",
+                            "items": {"type": "string", "format": "binary"},
+                            "description": "CSV or MCAP demonstration files",
+                        },
+                        "n_basis": {"type": "integer", "default": 20},
+                        "topic": {"type": "string"},
+                        "body": {"type": "string"},
+                        "columns": {"type": "string", "description": "comma-separated"},
+                        "rate": {"type": "number"},
+                    },
+                }
+            },
+            "application/json": {"schema": {"$ref": "#/components/schemas/PrimitiveImport"}},
+        },
+    },
+}
+
+
+@router.post(
+    "",
+    response_model=PrimitiveDetail,
+    status_code=status.HTTP_201_CREATED,
+    summary="Train a primitive from demonstrations, or import one",
+    responses=problem_responses(400, 409, 413, 415, 422, 500, 503),
+    openapi_extra=_CREATE_BODY,
+)
+async def create_primitive(
+    request: Request,
+    library: LibraryDep,
+    store: StoreDep,
+    pool: PoolDep,
+    settings: SettingsDep,
+    response: Response,
+) -> PrimitiveDetail:
+    """Multipart: train from the files in ``demonstrations``. JSON: import an exported primitive."""
+    content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if content_type == "application/json":
+        record = await _import(request, library, store)
+    elif content_type == "multipart/form-data":
+        record = await _train(request, library, store, pool, settings.max_upload_bytes)
+    else:
+        raise ApiProblem(
+            f"send multipart/form-data (training) or application/json (import), "
+            f"got {content_type or 'no content type'!r}",
+            status=415,
+            slug="unsupported-media-type",
+            title="Unsupported media type",
+        )
+    response.headers["Location"] = f"/libraries/{library.name}/primitives/{record.id}"
+    return detail_document(record)
+
+
+async def _import(request: Request, library: LibraryRecord, store: StoreDep) -> PrimitiveRecord:
+    from engine.primitive import Primitive
+
+    try:
+        body = PrimitiveImport.model_validate_json(await request.body())
+    except ValidationError as exc:
+        raise RequestValidationError(exc.errors(include_url=False)) from exc
+    primitive = Primitive.from_dict(body.parameters)
+    _check_dof(primitive.n_dof, library)
+    name = body.name or primitive.name
+    return await asyncio.to_thread(
+        store.primitives.add, library.name, name, "imported", primitive.to_dict()
+    )
+
+
+async def _train(
+    request: Request, library: LibraryRecord, store: StoreDep, pool: PoolDep, max_bytes: int
+) -> PrimitiveRecord:
+    form = await request.form(max_files=200, max_fields=50)
+    files = [f for f in form.getlist("demonstrations") if isinstance(f, UploadFile)]
+    fields = {k: v for k, v in form.items() if isinstance(v, str) and k != "demonstrations"}
+    try:
+        parsed = TrainingForm.model_validate(fields)
+    except ValidationError as exc:
+        raise RequestValidationError(exc.errors(include_url=False)) from exc
+    if not files:
+        raise InvalidInputProblem(
+            "the form needs one or more files in the field 'demonstrations'",
+            slug="no-demonstrations",
+            title="No demonstrations",
+        )
+    uploads = [(f.filename or f"demonstration-{i}", await f.read()) for i, f in enumerate(files)]
+    reader = {
+        "topic": parsed.topic or None,
+        "body": parsed.body or None,
+        "columns": parse_columns(parsed.columns),
+        "rate": parsed.rate,
+        "max_bytes": max_bytes,
+    }
+    try:
+        outcome = await pool.run(
+            tasks.train_from_files, uploads, reader, parsed.name, parsed.n_basis, library.dof
+        )
+    except WorkerCrashedError as exc:
+        raise ApiProblem(
+            str(exc), status=500, slug="worker-crashed", title="Worker crashed"
+        ) from exc
+    if not outcome["ok"]:
+        raise_problem(outcome["problem"])
+    return await asyncio.to_thread(
+        store.primitives.add, library.name, parsed.name, "demonstrations", outcome["parameters"]
+    )
+
+
+def _check_dof(n_dof: int, library: LibraryRecord) -> None:
+    if n_dof != library.dof:
+        raise InvalidInputProblem(
+            f"the primitive has {n_dof} degrees of freedom but library {library.name!r} "
+            f"holds {library.dof}-DOF primitives",
+            slug="dof-mismatch",
+            title="DOF mismatch",
+        )
+
+
+@router.get("/{id}", response_model=PrimitiveDetail, summary="Show (export) a primitive")
+def get_primitive(library: LibraryDep, store: StoreDep, id: int) -> PrimitiveDetail:
+    """A primitive with its parameters: POST it to another library to import it unchanged."""
+    return detail_document(store.primitives.get(library.name, id))
+
+
+@router.patch(
+    "/{id}",
+    response_model=PrimitiveDetail,
+    summary="Rename a primitive",
+    responses=problem_responses(400, 409, 422),
+)
+def rename_primitive(
+    library: LibraryDep, store: StoreDep, id: int, body: PrimitiveUpdate
+) -> PrimitiveDetail:
+    """Give a primitive (e.g. a learned one) a new name."""
+    return detail_document(store.primitives.rename(library.name, id, body.name))
+
+
+@router.delete("/{id}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a primitive")
+def delete_primitive(library: LibraryDep, store: StoreDep, id: int) -> Response:
+    """Remove a primitive from its library."""
+    store.primitives.delete(library.name, id)
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.post(
+    "/{id}/rollout",
+    response_model=RolloutResponse,
+    summary="Generate a trajectory",
+    responses=problem_responses(400, 422, 503),
+)
+def rollout_primitive(
+    library: LibraryDep, store: StoreDep, id: int, body: RolloutRequest
+) -> RolloutResponse:
+    """The movement the primitive generates from ``start`` to ``goal`` in ``duration`` s."""
+    import engine
+    from engine.primitive import Primitive
+
+    record = store.primitives.get(library.name, id)
+    primitive = Primitive.from_dict(record.parameters, key=str(record.id))
+    start = _point(body.start, primitive.start, "start", library.dof)
+    goal = _point(body.goal, primitive.goal, "goal", library.dof)
+    duration = body.duration or float(primitive.duration)
+    if duration * body.rate > MAX_ROLLOUT_STEPS:
+        raise InvalidInputProblem(
+            f"duration * rate must be at most {MAX_ROLLOUT_STEPS} samples, "
+            f"got {duration * body.rate:.0f}",
+            slug="rollout-too-long",
+            title="Rollout too long",
+        )
+    dt = 1.0 / body.rate
+    positions = np.asarray(
+        engine.rollout(primitive, start=start, goal=goal, duration=duration, dt=dt)
+    )
+    t = np.arange(positions.shape[0]) * dt
+    return RolloutResponse(t=t.tolist(), positions=positions.tolist())
+
+
+def _point(value: list[float] | None, default: np.ndarray, field: str, dof: int) -> np.ndarray:
+    if value is None:
+        return np.asarray(default, dtype=float)
+    point = np.asarray(value, dtype=float)
+    if point.shape != (dof,) or not np.all(np.isfinite(point)):
+        raise InvalidInputProblem(
+            f"{field} must be {dof} finite numbers, got {value}",
+            slug="invalid-point",
+            title="Invalid point",
+        )
+    return point

@@ -1,0 +1,364 @@
+"""Request and response bodies of the HTTP API (pydantic), with examples.
+
+Create / update / public models are separate: what a client sends is never the stored
+row, and what the API returns never exposes more than the public fields.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+LIBRARY_NAME = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
+Origin = Literal["demonstrations", "learned", "imported"]
+JobStatus = Literal["queued", "running", "succeeded", "failed"]
+
+
+class Problem(BaseModel):
+    """An error, as RFC 9457 problem details (``application/problem+json``)."""
+
+    model_config = ConfigDict(
+        extra="allow",
+        json_schema_extra={
+            "examples": [
+                {
+                    "type": "https://dmpseg.dev/problems/not-found",
+                    "title": "Not found",
+                    "status": 404,
+                    "detail": "no library named 'kitchen-4d'",
+                }
+            ]
+        },
+    )
+
+    type: str = Field(description="URI naming the kind of problem")
+    title: str
+    status: int
+    detail: str
+
+
+class Health(BaseModel):
+    """Liveness of the service."""
+
+    status: Literal["ok"] = "ok"
+    version: str
+
+
+# --- libraries -------------------------------------------------------------------------
+
+
+class LibraryCreate(BaseModel):
+    """A new, empty library."""
+
+    model_config = ConfigDict(
+        extra="forbid", json_schema_extra={"examples": [{"name": "arm-3d", "dof": 3}]}
+    )
+
+    name: str = Field(pattern=LIBRARY_NAME, description="Unique name, used in URLs")
+    dof: int = Field(ge=1, le=64, description="Degrees of freedom of every primitive in it")
+
+
+class LibraryPublic(BaseModel):
+    """A library of primitives of one number of degrees of freedom."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "drawing-2d",
+                    "dof": 2,
+                    "version": 7,
+                    "n_primitives": 5,
+                    "created_at": "2025-01-01T12:00:00.000000Z",
+                    "updated_at": "2025-01-01T12:05:00.000000Z",
+                }
+            ]
+        }
+    )
+
+    name: str
+    dof: int
+    version: int = Field(description="Incremented on every change of its primitives")
+    n_primitives: int
+    created_at: str
+    updated_at: str
+
+
+class LibraryList(BaseModel):
+    """All libraries."""
+
+    items: list[LibraryPublic]
+    total: int
+
+
+# --- primitives ------------------------------------------------------------------------
+
+
+class PrimitivePublic(BaseModel):
+    """A primitive's summary."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": 3,
+                    "library": "drawing-2d",
+                    "name": "circle",
+                    "dof": 2,
+                    "n_basis": 20,
+                    "origin": "demonstrations",
+                    "created_at": "2025-01-01T12:00:00.000000Z",
+                }
+            ]
+        }
+    )
+
+    id: int
+    library: str
+    name: str
+    dof: int
+    n_basis: int
+    origin: Origin
+    created_at: str
+
+
+class PrimitiveDetail(PrimitivePublic):
+    """A primitive with everything the engine needs: the export / import document."""
+
+    parameters: dict[str, Any] = Field(
+        description=(
+            "Engine parameters (Primitive.to_dict): weights, delta_g, scaled, noise, duration "
+            "(nominal 1/tau), goal, start, template and template_dt for DTW, gains"
+        )
+    )
+
+
+class PrimitiveImport(BaseModel):
+    """A primitive document as ``GET .../primitives/{id}`` returns it; extra fields ignored."""
+
+    model_config = ConfigDict(
+        extra="ignore",
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "circle",
+                    "parameters": {"version": 1, "weights": [[0.0, 0.0]], "...": "..."},
+                }
+            ]
+        },
+    )
+
+    name: str | None = Field(
+        default=None, min_length=1, max_length=100, description="Defaults to parameters.name"
+    )
+    parameters: dict[str, Any]
+
+
+class PrimitiveUpdate(BaseModel):
+    """A rename."""
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"name": "wipe"}]})
+
+    name: str = Field(min_length=1, max_length=100)
+
+
+class PrimitiveList(BaseModel):
+    """A page of a library's primitives."""
+
+    items: list[PrimitivePublic]
+    total: int
+    limit: int
+    offset: int
+
+
+class RolloutRequest(BaseModel):
+    """Where the generated movement starts and ends, how long it takes, how finely sampled."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [{"start": [0.0, 0.0], "goal": [0.1, 0.05], "duration": 1.2, "rate": 100}]
+        },
+    )
+
+    start: list[float] | None = Field(default=None, description="Defaults to the nominal start")
+    goal: list[float] | None = Field(default=None, description="Defaults to the nominal goal")
+    duration: float | None = Field(
+        default=None, gt=0, le=600, description="Seconds; defaults to the nominal duration"
+    )
+    rate: float = Field(default=100.0, gt=0, le=10_000, description="Samples per second")
+
+
+class RolloutResponse(BaseModel):
+    """The trajectory the primitive generates."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [{"t": [0.0, 0.01], "positions": [[0.0, 0.0], [0.001, 0.0004]]}]
+        }
+    )
+
+    t: list[float] = Field(description="Seconds from the start, t[i] = i / rate")
+    positions: list[list[float]] = Field(description="shape (n_steps, dof)")
+
+
+# --- recordings ------------------------------------------------------------------------
+
+
+class StreamPublic(BaseModel):
+    """One position stream found in a recording."""
+
+    name: str
+    dof: int
+    n_samples: int
+    sample_rate: float
+    units: str
+    channels: list[str] = []
+
+
+class RecordingPublic(BaseModel):
+    """An uploaded recording and what the readers found in it."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": "5d0c3e2b9f6a4f0e8c1d2b3a4f5e6d7c",
+                    "format": "csv",
+                    "size": 48213,
+                    "sha256": "9f86d0...",
+                    "created_at": "2025-01-01T12:00:00.000000Z",
+                    "streams": [
+                        {
+                            "name": "drawing_sequence.csv",
+                            "dof": 2,
+                            "n_samples": 1200,
+                            "sample_rate": 100.0,
+                            "units": "m",
+                            "channels": ["x", "y"],
+                        }
+                    ],
+                    "warnings": [],
+                }
+            ]
+        }
+    )
+
+    id: str
+    format: str
+    size: int
+    sha256: str
+    created_at: str
+    streams: list[StreamPublic]
+    warnings: list[str]
+
+
+# --- segmentations ---------------------------------------------------------------------
+
+
+class SegmentationAccepted(BaseModel):
+    """A queued segmentation job; poll its ``Location``."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [{"id": "a3f1c9e07b2d4c5e9f0a1b2c3d4e5f60", "status": "queued"}]
+        }
+    )
+
+    id: str
+    status: JobStatus
+
+
+class SegmentPublic(BaseModel):
+    """One recognised piece: samples ``start`` (first) to ``end`` (one past the last)."""
+
+    start: int
+    end: int
+    t_start: float
+    t_end: float
+    primitive_id: int | None
+    primitive_name: str
+    learned: bool = Field(description="True if the primitive was learned from this piece")
+    score: float | None
+    tau: float | None = Field(description="Fitted time scale, 1/s")
+    goal: list[float]
+
+
+class SegmentationResultPublic(BaseModel):
+    """Segments sorted and covering the recording, and the primitives learned."""
+
+    segments: list[SegmentPublic]
+    learned_primitives: list[int]
+    n_samples: int
+    sample_rate: float
+    warnings: list[str]
+
+
+class SegmentationSummary(BaseModel):
+    """A job without its result."""
+
+    id: str
+    status: JobStatus
+    progress: float = Field(ge=0, le=1)
+    library: str
+    recording: str
+    library_version: int | None = Field(description="Library version the job used")
+    created_at: str
+    started_at: str | None
+    finished_at: str | None
+
+
+class SegmentationPublic(SegmentationSummary):
+    """A job with its error or result."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "id": "a3f1c9e07b2d4c5e9f0a1b2c3d4e5f60",
+                    "status": "succeeded",
+                    "progress": 1.0,
+                    "library": "drawing-2d",
+                    "recording": "5d0c3e2b9f6a4f0e8c1d2b3a4f5e6d7c",
+                    "library_version": 7,
+                    "created_at": "2025-01-01T12:00:00.000000Z",
+                    "started_at": "2025-01-01T12:00:00.100000Z",
+                    "finished_at": "2025-01-01T12:00:02.0Z",
+                    "error": None,
+                    "result": {
+                        "segments": [
+                            {
+                                "start": 0,
+                                "end": 130,
+                                "t_start": 0.0,
+                                "t_end": 1.29,
+                                "primitive_id": 3,
+                                "primitive_name": "circle",
+                                "learned": False,
+                                "score": 2.4,
+                                "tau": 0.77,
+                                "goal": [0.1, 0.05],
+                            }
+                        ],
+                        "learned_primitives": [],
+                        "n_samples": 130,
+                        "sample_rate": 100.0,
+                        "warnings": [],
+                    },
+                }
+            ]
+        }
+    )
+
+    error: Problem | None
+    result: SegmentationResultPublic | None
+
+
+class SegmentationList(BaseModel):
+    """Recent jobs, newest first."""
+
+    items: list[SegmentationSummary]
+    total: int
+    limit: int
+    offset: int

@@ -1,0 +1,83 @@
+"""The two ready libraries an empty database starts with, trained from ``fixtures/``.
+
+``drawing-2d`` holds the 2D drawing primitives of :mod:`fixtures.drawing`, ``kitchen-3d``
+the 3D arm movements of :mod:`fixtures.kitchen`. Training runs on the worker pool.
+A fixture module that is missing is skipped with a log line.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import importlib
+import importlib.util
+import logging
+from typing import NamedTuple
+
+from service.pool import WorkerPool
+from service.store import ConflictError, Store
+from service.tasks import Outcome, _guarded
+
+logger = logging.getLogger(__name__)
+
+
+class SeedLibrary(NamedTuple):
+    """A default library and the fixture module it is trained from."""
+
+    name: str
+    dof: int
+    module: str
+
+
+SEED_LIBRARIES = (
+    SeedLibrary("drawing-2d", 2, "fixtures.drawing"),
+    SeedLibrary("kitchen-3d", 3, "fixtures.kitchen"),
+)
+
+
+def train_fixture_library(module_name: str, seed: int = 0) -> Outcome:
+    """Worker task: train every primitive of a fixture module's ``library_demonstrations``."""
+
+    def work() -> Outcome:
+        import engine
+
+        module = importlib.import_module(module_name)
+        demonstrations, dt = module.library_demonstrations(seed)
+        trained = [
+            {"name": name, "parameters": engine.train_primitive(demos, dt, name=name).to_dict()}
+            for name, demos in demonstrations.items()
+        ]
+        return {"primitives": trained}
+
+    return _guarded(work)
+
+
+def _available(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+async def _seed_one(store: Store, pool: WorkerPool, spec: SeedLibrary) -> bool:
+    if not _available(spec.module):
+        logger.info("not seeding %s: %s is not available yet", spec.name, spec.module)
+        return False
+    outcome = await pool.run(train_fixture_library, spec.module)
+    if not outcome["ok"]:
+        logger.warning("not seeding %s: %s", spec.name, outcome["problem"]["detail"])
+        return False
+    items = [(p["name"], "demonstrations", p["parameters"]) for p in outcome["primitives"]]
+    try:
+        await asyncio.to_thread(store.primitives.create_library_with, spec.name, spec.dof, items)
+    except ConflictError:
+        return False
+    logger.info("seeded library %s with %d primitives", spec.name, len(items))
+    return True
+
+
+async def seed_default_libraries(store: Store, pool: WorkerPool) -> list[str]:
+    """On an empty database, create the default libraries; return the names created."""
+    if await asyncio.to_thread(store.libraries.count):
+        return []
+    done = await asyncio.gather(*(_seed_one(store, pool, spec) for spec in SEED_LIBRARIES))
+    return [spec.name for spec, ok in zip(SEED_LIBRARIES, done, strict=True) if ok]

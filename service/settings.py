@@ -1,0 +1,59 @@
+"""The one validated configuration object of the service.
+
+Values come from keyword arguments (the CLI) or from ``DMPSEG_*`` environment variables.
+:class:`Settings` is built inside :func:`service.app.create_app` or the CLI, never at import.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+def _default_workers() -> int:
+    """One worker process per core."""
+    return max(1, os.cpu_count() or 1)
+
+
+class Settings(BaseSettings):
+    """Configuration of the HTTP service and the command line.
+
+    Attributes
+    ----------
+    db : Path
+        SQLite file (created with its parent directory if missing). ``DMPSEG_DB``.
+    workers : int
+        Worker processes of the pool (default: one per core). ``DMPSEG_WORKERS``.
+    max_upload_mb : float
+        Largest request body accepted, in MiB (413 beyond). ``DMPSEG_MAX_UPLOAD_MB``.
+    api_keys : list of str
+        Accepted bearer keys, comma-separated in ``DMPSEG_API_KEYS``; empty disables auth.
+    seed_libraries : bool
+        On an empty database, create the ``drawing-2d`` and ``kitchen-3d`` libraries from
+        the bundled fixtures. ``DMPSEG_SEED_LIBRARIES``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="DMPSEG_", extra="ignore")
+
+    db: Path = Path("data/dmpseg.sqlite3")
+    workers: int = Field(default_factory=_default_workers, ge=1, le=256)
+    max_upload_mb: float = Field(default=200.0, gt=0)
+    api_keys: Annotated[list[str], NoDecode] = Field(default_factory=list, repr=False)
+    seed_libraries: bool = True
+
+    @field_validator("api_keys", mode="before")
+    @classmethod
+    def _split_keys(cls, value: object) -> object:
+        """Accept ``"k1,k2"`` as well as a list; drop blanks."""
+        if isinstance(value, str):
+            return [key.strip() for key in value.split(",") if key.strip()]
+        return value
+
+    @property
+    def max_upload_bytes(self) -> int:
+        """The upload cap in bytes."""
+        return int(self.max_upload_mb * 1024 * 1024)

@@ -1,0 +1,167 @@
+"""Segmentation jobs: queue, start, finish (writing learned primitives), fail, re-queue."""
+
+from __future__ import annotations
+
+import json
+import uuid
+from typing import Any
+
+from service.store.database import Database, utc_now
+from service.store.errors import NotFoundError
+from service.store.libraries import bump_version
+from service.store.primitives import insert_primitive, next_learned_name
+from service.store.records import JobRecord, PrimitiveRecord
+
+_PRIMITIVES_OF = """
+    SELECT p.*, l.name AS library, l.dof AS dof
+    FROM primitives p JOIN libraries l ON l.id = p.library_id
+    WHERE p.library_id = ? ORDER BY p.id
+"""
+
+
+class JobRepository:
+    """Queries on the ``jobs`` table."""
+
+    def __init__(self, db: Database) -> None:
+        self._db = db
+
+    def create(self, library: str, recording_id: str, options: dict[str, Any]) -> JobRecord:
+        """Queue a job segmenting ``recording_id`` against ``library``."""
+        job_id = uuid.uuid4().hex
+        with self._db.transaction() as conn:
+            row = conn.execute("SELECT id FROM libraries WHERE name = ?", (library,)).fetchone()
+            if row is None:
+                raise NotFoundError(f"no library named {library!r}")
+            conn.execute(
+                "INSERT INTO jobs (id, library_id, library_name, recording_id, options, status,"
+                " created_at) VALUES (?, ?, ?, ?, ?, 'queued', ?)",
+                (job_id, row["id"], library, recording_id, json.dumps(options), utc_now()),
+            )
+        return self.get(job_id)
+
+    def get(self, job_id: str) -> JobRecord:
+        """One job; :class:`NotFoundError` if absent."""
+        with self._db.reading() as conn:
+            row = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+        if row is None:
+            raise NotFoundError(f"no segmentation with id {job_id!r}")
+        return JobRecord.from_row(row)
+
+    def list(
+        self, *, limit: int = 50, offset: int = 0, status: str | None = None
+    ) -> tuple[list[JobRecord], int]:
+        """The most recent jobs first, optionally of one status, and the total count."""
+        where, params = ("WHERE status = ?", [status]) if status else ("", [])
+        with self._db.reading() as conn:
+            total = conn.execute(f"SELECT COUNT(*) FROM jobs {where}", params).fetchone()[0]
+            rows = conn.execute(
+                f"SELECT * FROM jobs {where} ORDER BY created_at DESC, rowid DESC LIMIT ? OFFSET ?",
+                [*params, limit, offset],
+            ).fetchall()
+        return [JobRecord.from_row(r) for r in rows], int(total)
+
+    def requeue_interrupted(self) -> list[str]:
+        """Put jobs left ``running`` back to ``queued``; return every queued id, oldest first."""
+        with self._db.transaction() as conn:
+            conn.execute(
+                "UPDATE jobs SET status = 'queued', started_at = NULL, progress = 0"
+                " WHERE status = 'running'"
+            )
+            rows = conn.execute(
+                "SELECT id FROM jobs WHERE status = 'queued' ORDER BY created_at, rowid"
+            ).fetchall()
+        return [row["id"] for row in rows]
+
+    def start(self, job_id: str) -> tuple[JobRecord, list[PrimitiveRecord]]:
+        """Mark a queued job running; return it with the library's primitives at this version.
+
+        Raises :class:`NotFoundError` if the job or its library is gone.
+        """
+        with self._db.transaction() as conn:
+            job_row = conn.execute("SELECT * FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            if job_row is None:
+                raise NotFoundError(f"no segmentation with id {job_id!r}")
+            library = conn.execute(
+                "SELECT id, version FROM libraries WHERE id = ?", (job_row["library_id"],)
+            ).fetchone()
+            if library is None:
+                raise NotFoundError(f"library {job_row['library_name']!r} was deleted")
+            conn.execute(
+                "UPDATE jobs SET status = 'running', started_at = ?, library_version = ?,"
+                " attempts = attempts + 1, progress = 0 WHERE id = ?",
+                (utc_now(), library["version"], job_id),
+            )
+            rows = conn.execute(_PRIMITIVES_OF, (library["id"],)).fetchall()
+        return self.get(job_id), [PrimitiveRecord.from_row(r) for r in rows]
+
+    def succeed(self, job_id: str, outcome: dict[str, Any]) -> JobRecord:
+        """Finish a job in one transaction: write learned primitives, bump the version, store
+        the result with segments referring to primitive ids.
+
+        ``outcome`` is what :func:`service.tasks.segment_recording` returns: ``segments``
+        with engine ``primitive_key`` values (a library primitive's key is its id),
+        ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
+        ``warnings``.
+        """
+        with self._db.transaction() as conn:
+            job = conn.execute("SELECT library_id FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            if job is None:
+                raise NotFoundError(f"no segmentation with id {job_id!r}")
+            library_id = job["library_id"]
+            learned_ids: dict[str, tuple[int, str]] = {}
+            for item in outcome.get("learned", []):
+                name = next_learned_name(conn, library_id)
+                new_id = insert_primitive(conn, library_id, name, "learned", item["parameters"])
+                learned_ids[item["key"]] = (new_id, name)
+            if learned_ids:
+                bump_version(conn, library_id)
+            result = _result_document(outcome, learned_ids)
+            conn.execute(
+                "UPDATE jobs SET status = 'succeeded', progress = 1, finished_at = ?, result = ?,"
+                " error = NULL WHERE id = ?",
+                (utc_now(), json.dumps(result), job_id),
+            )
+        return self.get(job_id)
+
+    def fail(self, job_id: str, problem: dict[str, Any]) -> JobRecord:
+        """Finish a job with a problem document as its error."""
+        with self._db.transaction() as conn:
+            conn.execute(
+                "UPDATE jobs SET status = 'failed', finished_at = ?, error = ? WHERE id = ?",
+                (utc_now(), json.dumps(problem), job_id),
+            )
+        return self.get(job_id)
+
+
+def _result_document(
+    outcome: dict[str, Any], learned_ids: dict[str, tuple[int, str]]
+) -> dict[str, Any]:
+    """The stored result: engine keys replaced by primitive ids and names."""
+    segments = []
+    for seg in outcome["segments"]:
+        key = str(seg["primitive_key"])
+        if key in learned_ids:
+            primitive_id, name = learned_ids[key]
+        else:
+            primitive_id, name = (int(key) if key.isdigit() else None), seg["primitive_name"]
+        segments.append(
+            {
+                "start": int(seg["start"]),
+                "end": int(seg["end"]),
+                "t_start": float(seg["t_start"]),
+                "t_end": float(seg["t_end"]),
+                "primitive_id": primitive_id,
+                "primitive_name": name,
+                "learned": bool(seg["learned"]),
+                "score": seg["score"],
+                "tau": seg["tau"],
+                "goal": list(seg["goal"]),
+            }
+        )
+    return {
+        "segments": segments,
+        "learned_primitives": [primitive_id for primitive_id, _ in learned_ids.values()],
+        "n_samples": int(outcome["n_samples"]),
+        "sample_rate": float(outcome["sample_rate"]),
+        "warnings": list(outcome.get("warnings", [])),
+    }

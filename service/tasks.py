@@ -1,0 +1,163 @@
+"""The functions worker processes run: plain data in, plain ``dict`` out.
+
+Each task returns ``{"ok": True, ...}`` or ``{"ok": False, "problem": {...}}``; engine
+and ingest errors become problem documents here, in the worker, so no exception object
+has to cross the process boundary. The engine and the readers are imported inside the
+tasks, so importing the service does not load them.
+"""
+
+from __future__ import annotations
+
+import logging
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+from service.problems import make_problem, problem_from_exception
+
+logger = logging.getLogger(__name__)
+
+Outcome = dict[str, Any]
+
+
+def _guarded(work: Callable[[], Outcome]) -> Outcome:
+    """Run ``work``; turn bad-input errors into problems, bugs into a 500 problem."""
+    try:
+        return {"ok": True, **work()}
+    except ImportError as exc:
+        return {
+            "ok": False,
+            "problem": make_problem(
+                503,
+                "engine-unavailable",
+                "Engine unavailable",
+                f"a component is not installed or not ready: {exc}",
+            ),
+        }
+    except ValueError as exc:
+        return {"ok": False, "problem": problem_from_exception(exc)}
+    except Exception as exc:  # a bug: report it as the job's error instead of crashing
+        logger.error("task failed: %s", traceback.format_exc())
+        return {"ok": False, "problem": problem_from_exception(exc)}
+
+
+def build_read_options(fields: dict[str, Any]) -> Any:
+    """``service.ingest.ReadOptions`` from the plain reader fields."""
+    from service.ingest import ReadOptions
+
+    known = {k: v for k, v in fields.items() if v is not None}
+    if "columns" in known:
+        known["columns"] = tuple(known["columns"])
+    if "time_range" in known:
+        known["time_range"] = tuple(known["time_range"])
+    return ReadOptions(**known)
+
+
+def _check_dof(n_dof: int, expected: int | None, what: str) -> None:
+    from engine.errors import LibraryMismatchError
+
+    if expected is not None and n_dof != expected:
+        raise LibraryMismatchError(
+            f"{what} has {n_dof} degrees of freedom but the library holds {expected}-DOF primitives"
+        )
+
+
+def inspect_recording(data: bytes, reader: dict[str, Any]) -> Outcome:
+    """What the readers find in a recording: format, streams, warnings."""
+
+    def work() -> Outcome:
+        from service.ingest import inspect_recording as inspect
+
+        info = inspect(data, build_read_options(reader))
+        return {
+            "format": info.format,
+            "streams": [
+                {
+                    "name": s.name,
+                    "dof": int(s.dof),
+                    "n_samples": int(s.n_samples),
+                    "sample_rate": float(s.sample_rate),
+                    "units": s.units,
+                    "channels": list(s.channels),
+                }
+                for s in info.streams
+            ],
+            "warnings": list(info.warnings),
+        }
+
+    return _guarded(work)
+
+
+def train_from_files(
+    files: list[tuple[str, bytes]],
+    reader: dict[str, Any],
+    name: str,
+    n_basis: int,
+    dof: int | None,
+) -> Outcome:
+    """Train one primitive from demonstration files; returns ``parameters``.
+
+    Demonstrations recorded at different rates are resampled to the first one's rate.
+    """
+
+    def work() -> Outcome:
+        import engine
+        from service.ingest import read_trajectory
+
+        demos, warnings, rate = [], [], reader.get("rate")
+        for filename, data in files:
+            fields = reader if rate is None else {**reader, "rate": rate}
+            trajectory = read_trajectory(data, build_read_options(fields))
+            rate = rate or trajectory.sample_rate
+            _check_dof(trajectory.n_dof, dof, f"demonstration {filename!r}")
+            demos.append(trajectory.positions)
+            warnings.extend(f"{filename}: {w}" for w in trajectory.warnings)
+        primitive = engine.train_primitive(demos, 1.0 / float(rate), name=name, n_basis=n_basis)
+        return {"parameters": primitive.to_dict(), "warnings": warnings}
+
+    return _guarded(work)
+
+
+def segment_recording(
+    data: bytes,
+    reader: dict[str, Any],
+    primitives: list[dict[str, Any]],
+    options: dict[str, Any],
+    dof: int,
+    progress: Callable[[float], None] | None = None,
+) -> Outcome:
+    """Segment a recording against a library.
+
+    Parameters
+    ----------
+    primitives : list of dict
+        ``{"key": str(id), "parameters": Primitive.to_dict()}`` per library primitive.
+    options : dict
+        Fields of :class:`engine.result.SegmentOptions`.
+
+    Returns ``segments`` (with engine keys), ``learned`` (``[{"key", "parameters"}]``),
+    ``n_samples``, ``sample_rate`` and ``warnings``.
+    """
+
+    def work() -> Outcome:
+        import engine
+        from engine.primitive import Primitive
+        from engine.result import SegmentOptions
+        from service.ingest import read_trajectory
+
+        segment_options = SegmentOptions(**options)
+        trajectory = read_trajectory(data, build_read_options(reader))
+        _check_dof(trajectory.n_dof, dof, "the recording")
+        library = [Primitive.from_dict(p["parameters"], key=p["key"]) for p in primitives]
+        result = engine.segment(
+            trajectory.positions, trajectory.dt, library, segment_options, progress=progress
+        )
+        return {
+            "segments": [s.to_dict() for s in result.segments],
+            "learned": [{"key": p.key, "parameters": p.to_dict()} for p in result.learned],
+            "n_samples": int(result.n_samples),
+            "sample_rate": float(trajectory.sample_rate),
+            "warnings": list(trajectory.warnings),
+        }
+
+    return _guarded(work)
