@@ -1,0 +1,136 @@
+"""Shared assembly of marker / rigid-body tables for the lab export formats."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from service.ingest.errors import MalformedFileError, NonNumericError, TooShortError
+from service.ingest.table import Table
+from service.ingest.text import parse_table, split_cells
+
+Column = tuple[str, str]  # (stream name, axis)
+
+
+def data_rows(
+    lines: list[str], start: int, delimiter: str, stop_at_blank: bool = False
+) -> tuple[list[list[str]], list[int]]:
+    """Split lines ``start..`` into cells, skipping lines with no content.
+
+    Parameters
+    ----------
+    lines : list of str
+        All lines of the file.
+    start : int
+        0-based index of the first data line.
+    stop_at_blank : bool
+        Stop at the first line whose cells are all empty (the end of a Vicon block).
+
+    Returns
+    -------
+    rows, line_numbers
+        Cells of each row and its 1-based line number.
+    """
+    rows, numbers = [], []
+    for i in range(start, len(lines)):
+        cells = split_cells(lines[i], delimiter)
+        if not any(cells):
+            if stop_at_blank and rows:
+                break
+            continue
+        rows.append(cells)
+        numbers.append(i + 1)
+    return rows, numbers
+
+
+def marker_table(
+    rows: list[list[str]],
+    line_nos: list[int],
+    columns: dict[int, Column],
+    *,
+    frame_col: int | None,
+    time_col: int | None,
+    rate: float | None,
+    units: str,
+    warnings: tuple[str, ...] = (),
+) -> Table:
+    """Build a :class:`Table` whose groups are bodies or markers.
+
+    Parameters
+    ----------
+    rows : list of list of str
+        Data rows.
+    line_nos : list of int
+        1-based line of each row.
+    columns : dict of int to (str, str)
+        File column index to (stream name, axis) for each position column.
+    frame_col, time_col : int or None
+        Columns of the frame number and of the time in seconds. Times come from
+        ``frame / rate`` when both exist (exact, and jumps become gaps), else from time.
+    rate : float or None
+        Rate the file states, in Hz.
+    units : str
+        Length unit the file states.
+
+    Raises
+    ------
+    TooShortError, MalformedFileError, NonNumericError, NonFiniteError
+    """
+    if len(rows) < 2:
+        raise TooShortError(f"{len(rows)} data row(s); a recording needs many more")
+    if not columns:
+        raise MalformedFileError("no position columns (X/Y/Z) in the header")
+    order = sorted(columns)
+    names = [f"{columns[c][0]}.{columns[c][1]}" for c in order]
+    values = parse_table(rows, line_nos, order, names)
+    times = _times(rows, line_nos, frame_col, time_col, rate)
+    groups: dict[str, list[int]] = {}
+    for j, c in enumerate(order):
+        groups.setdefault(columns[c][0], []).append(j)
+    return Table(
+        times_ns=times,
+        values=values,
+        columns=tuple(names),
+        groups={name: tuple(idx) for name, idx in groups.items()},
+        source_units=units,
+        nominal_rate=rate,
+        lines=np.asarray(line_nos, dtype=np.int64),
+        warnings=warnings,
+    )
+
+
+def _times(
+    rows: list[list[str]],
+    line_nos: list[int],
+    frame_col: int | None,
+    time_col: int | None,
+    rate: float | None,
+) -> NDArray[np.int64]:
+    if frame_col is not None and rate:
+        frames = _required(rows, line_nos, frame_col, "Frame")
+        return np.rint(frames * (1e9 / rate)).astype(np.int64)
+    if time_col is not None:
+        return np.rint(_required(rows, line_nos, time_col, "Time") * 1e9).astype(np.int64)
+    raise MalformedFileError("neither a time column nor a frame column with a frame rate")
+
+
+def _required(rows: list[list[str]], line_nos: list[int], col: int, name: str) -> NDArray:
+    values = parse_table(rows, line_nos, [col], [name])[:, 0]
+    if np.any(np.isnan(values)):
+        row = int(np.argmax(np.isnan(values)))
+        raise NonNumericError(f"empty {name} cell at line {line_nos[row]}, column {col + 1}")
+    return values
+
+
+def positive_rate(text: str, where: str) -> float | None:
+    """Parse a frame rate in Hz; None when empty, MalformedFileError when not positive."""
+    text = text.strip().strip('"').strip()
+    if not text:
+        return None
+    try:
+        rate = float(text)
+    except ValueError:
+        raise MalformedFileError(f"frame rate {text!r} at {where} is not a number") from None
+    if not (np.isfinite(rate) and rate > 0):
+        raise MalformedFileError(f"frame rate {text!r} at {where} is not a positive number")
+    return rate

@@ -1,0 +1,177 @@
+"""Decode uploaded bytes to text and split delimited text into cells."""
+
+from __future__ import annotations
+
+import codecs
+import re
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from service.ingest.errors import EmptyFileError, EncodingError, NonFiniteError, NonNumericError
+
+_DELIMITERS = (",", "\t", ";")
+_NON_FINITE = re.compile(r"^[+-]?(nan|inf|infinity)$", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class DecodedText:
+    """Text of an upload and how it was decoded.
+
+    Attributes
+    ----------
+    lines : list of str
+        Physical lines without their line endings.
+    encoding : str
+        Encoding used.
+    warnings : tuple of str
+    """
+
+    lines: list[str]
+    encoding: str
+    warnings: tuple[str, ...] = ()
+
+
+def decode_text(data: bytes) -> DecodedText:
+    """Decode UTF-8 (with or without BOM) or UTF-16 (with BOM) text.
+
+    Other bytes are decoded as Windows-1252 when they hold no control characters, with a
+    warning; anything else is refused.
+
+    Raises
+    ------
+    EmptyFileError
+        No bytes, or only whitespace.
+    EncodingError
+        Binary content or an encoding that cannot be identified.
+    """
+    if not data.strip():
+        raise EmptyFileError("the file is empty")
+    text, encoding, warnings = _decode(data)
+    if not text.strip():
+        raise EmptyFileError("the file holds only whitespace")
+    return DecodedText(text.splitlines(), encoding, warnings)
+
+
+def _decode(data: bytes) -> tuple[str, str, tuple[str, ...]]:
+    for bom, name in ((codecs.BOM_UTF16_LE, "utf-16"), (codecs.BOM_UTF16_BE, "utf-16")):
+        if data.startswith(bom):
+            try:
+                return _checked(data.decode(name), name), name, ()
+            except UnicodeDecodeError as exc:
+                raise EncodingError(f"invalid UTF-16 at byte {exc.start}") from None
+    try:
+        return _checked(data.decode("utf-8-sig"), "utf-8"), "utf-8", ()
+    except UnicodeDecodeError as exc:
+        first_bad = exc.start
+    text = data.decode("cp1252", errors="replace")
+    _checked(text, "cp1252")
+    line = data.count(b"\n", 0, first_bad) + 1
+    return (
+        text,
+        "cp1252",
+        (f"not UTF-8 (first bad byte at offset {first_bad}, line {line}); read as Windows-1252",),
+    )
+
+
+def _checked(text: str, encoding: str) -> str:
+    bad = re.search(r"[\x00-\x08\x0b\x0e-\x1f\x7f\ufffd]", text)
+    if bad is not None:
+        line = text.count("\n", 0, bad.start()) + 1
+        raise EncodingError(
+            f"binary content, not {encoding} text: control character {bad.group()!r} at line {line}"
+        )
+    return text
+
+
+def sniff_delimiter(lines: list[str]) -> str:
+    """Return the delimiter among comma, tab and semicolon used most consistently.
+
+    Parameters
+    ----------
+    lines : list of str
+        Lines of the file; the first 50 non-empty ones are looked at.
+    """
+    sample = [ln for ln in lines if ln.strip()][:50]
+    best, best_score = ",", -1.0
+    for delim in _DELIMITERS:
+        counts = [ln.count(delim) for ln in sample]
+        if not counts or max(counts) == 0:
+            continue
+        common = max(set(counts), key=counts.count)
+        score = counts.count(common) / len(counts) + (0.01 if common > 0 else 0) + common * 1e-6
+        if score > best_score:
+            best, best_score = delim, score
+    return best
+
+
+def split_cells(line: str, delimiter: str) -> list[str]:
+    """Split one line into stripped cells, removing surrounding double quotes."""
+    return [cell.strip().strip('"').strip() for cell in line.split(delimiter)]
+
+
+def parse_number(cell: str, *, decimal_comma: bool = False) -> float:
+    """Parse one numeric cell; an empty cell is NaN (missing).
+
+    Raises
+    ------
+    NonNumericError
+        The cell is not a number.
+    NonFiniteError
+        The cell spells NaN or infinity.
+    """
+    text = cell.replace(",", ".") if decimal_comma else cell
+    if not text:
+        return float("nan")
+    if _NON_FINITE.match(text):
+        raise NonFiniteError(f"non-finite value {cell!r}")
+    try:
+        return float(text)
+    except ValueError:
+        raise NonNumericError(f"not a number: {cell[:40]!r}") from None
+
+
+def parse_table(
+    rows: list[list[str]],
+    first_line: list[int],
+    columns: list[int],
+    names: list[str],
+    *,
+    decimal_comma: bool = False,
+) -> NDArray[np.float64]:
+    """Parse the chosen columns of rows of cells into floats.
+
+    Parameters
+    ----------
+    rows : list of list of str
+        Cells of each data row.
+    first_line : list of int
+        1-based physical line of each row, named in errors.
+    columns : list of int
+        0-based indices of the columns to parse.
+    names : list of str
+        Name of each parsed column, named in errors.
+
+    Returns
+    -------
+    ndarray of float64, shape (n_rows, len(columns))
+        NaN where a cell is empty or the row is short.
+
+    Raises
+    ------
+    NonNumericError, NonFiniteError
+        With the line and column of the first bad cell.
+    """
+    out = np.full((len(rows), len(columns)), np.nan, dtype=np.float64)
+    for r, cells in enumerate(rows):
+        for j, c in enumerate(columns):
+            if c >= len(cells):
+                continue
+            try:
+                out[r, j] = parse_number(cells[c], decimal_comma=decimal_comma)
+            except (NonNumericError, NonFiniteError) as exc:
+                raise type(exc)(
+                    f"{exc} at line {first_line[r]}, column {c + 1} ({names[j]!r})"
+                ) from None
+    return out
