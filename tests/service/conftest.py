@@ -1,0 +1,119 @@
+"""Shared fixtures: a fresh SQLite file per test, the app with its lifespan, primitives."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+
+from engine.primitive import Primitive
+from service.app import create_app
+from service.settings import Settings
+
+
+@pytest.fixture
+def anyio_backend() -> str:
+    return "asyncio"
+
+
+@pytest.fixture
+def make_settings(tmp_path: Path) -> Callable[..., Settings]:
+    """Settings on a fresh database in ``tmp_path``; keyword arguments override."""
+
+    def build(**overrides: Any) -> Settings:
+        values: dict[str, Any] = {
+            "db": tmp_path / "dmpseg.sqlite3",
+            "workers": 1,
+            "seed_libraries": False,
+        }
+        values.update(overrides)
+        return Settings(**values)
+
+    return build
+
+
+class RunningApp:
+    """An app whose lifespan runs, with an httpx client talking to it in-process."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.app = create_app(settings)
+
+    async def __aenter__(self) -> httpx.AsyncClient:
+        self._lifespan = self.app.router.lifespan_context(self.app)
+        await self._lifespan.__aenter__()
+        transport = httpx.ASGITransport(app=self.app)
+        self.client = httpx.AsyncClient(transport=transport, base_url="http://127.0.0.1")
+        return self.client
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.client.aclose()
+        await self._lifespan.__aexit__(None, None, None)
+
+
+@pytest.fixture
+async def client(make_settings: Callable[..., Settings]) -> AsyncIterator[httpx.AsyncClient]:
+    """A client on an app with an empty database and one worker."""
+    async with RunningApp(make_settings()) as c:
+        yield c
+
+
+def build_primitive(
+    dof: int = 2, *, name: str = "line", n_basis: int = 5, seed: int = 0
+) -> Primitive:
+    """A valid primitive built from its fields (no training)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 1.0, 50)[:, None]
+    return Primitive(
+        name=name,
+        weights=rng.normal(size=(n_basis, dof)),
+        delta_g=np.ones(dof),
+        scaled=np.ones(dof, dtype=bool),
+        duration=1.0,
+        goal=np.ones(dof),
+        start=np.zeros(dof),
+        noise=np.full(dof, 1e-3),
+        template=np.repeat(t, dof, axis=1),
+        template_dt=0.02,
+    )
+
+
+def build_csv(dof: int = 2, n: int = 200, rate: float = 100.0) -> bytes:
+    """A small CSV with columns t,x,y[,z] of a smooth movement."""
+    names = ["x", "y", "z"][:dof]
+    t = np.arange(n) / rate
+    rows = ["t," + ",".join(names)]
+    for ti in t:
+        values = [np.sin(ti * (k + 1)) * 0.1 for k in range(dof)]
+        rows.append(f"{ti:.4f}," + ",".join(f"{v:.6f}" for v in values))
+    return ("\n".join(rows) + "\n").encode()
+
+
+@pytest.fixture
+def make_primitive() -> Callable[..., Primitive]:
+    """``make_primitive(dof, name=...)``: a valid primitive built from its fields."""
+    return build_primitive
+
+
+@pytest.fixture
+def make_csv() -> Callable[..., bytes]:
+    """``make_csv(dof, n, rate)``: a small CSV recording."""
+    return build_csv
+
+
+def engine_ready() -> bool:
+    """Whether the engine's public functions have landed."""
+    import engine
+
+    return all(hasattr(engine, f) for f in ("segment", "train_primitive", "rollout"))
+
+
+@pytest.fixture
+def needs_engine() -> None:
+    """Skip the test until ``engine.segment``, ``train_primitive`` and ``rollout`` exist."""
+    if not engine_ready():
+        pytest.skip("engine API not there yet")
