@@ -1,0 +1,97 @@
+"""Uploads that cannot be read each raise their own IngestError subclass."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from service.ingest import (
+    EmptyFileError,
+    EncodingError,
+    FileTooLargeError,
+    IngestError,
+    InvalidOptionError,
+    MalformedFileError,
+    ReadOptions,
+    TooShortError,
+    TruncatedFileError,
+    UnknownFormatError,
+    detect_format,
+    inspect_recording,
+    read_trajectory,
+)
+from tests.ingest.recordings import csv_text
+
+
+@pytest.mark.parametrize("data", [b"", b"   \n\r\n\t  "])
+def test_empty_upload_is_refused(data: bytes) -> None:
+    """Zero bytes or only whitespace: EmptyFileError."""
+    with pytest.raises(EmptyFileError):
+        read_trajectory(data)
+    with pytest.raises(EmptyFileError):
+        inspect_recording(data)
+
+
+def test_binary_garbage_is_an_encoding_error(rng) -> None:
+    """Random bytes are not text."""
+    data = rng.integers(0, 256, size=4096, dtype=np.uint8).tobytes()
+    with pytest.raises(EncodingError, match="binary"):
+        read_trajectory(data)
+
+
+def test_text_in_no_known_layout_is_an_unknown_format() -> None:
+    """Prose is refused, naming the start of line 1."""
+    with pytest.raises(UnknownFormatError, match="line 1"):
+        detect_format(b"Dear lab,\nplease find attached our data.\n")
+
+
+def test_upload_over_the_size_limit_is_refused() -> None:
+    """More bytes than max_bytes: FileTooLargeError with both numbers."""
+    data = csv_text(["t", "x"], np.zeros((20, 2))).encode()
+    with pytest.raises(FileTooLargeError, match=f"{len(data)} bytes"):
+        read_trajectory(data, ReadOptions(max_bytes=10))
+
+
+def test_non_utf8_text_is_read_as_windows_1252_with_a_warning() -> None:
+    """A Latin-1 header (é) still reads, and the trajectory says how it was decoded."""
+    rows = np.column_stack([np.arange(20) / 10, np.arange(20.0)])
+    data = csv_text(["t", "épaule"], rows).encode("latin-1")
+    traj = read_trajectory(data)
+    assert traj.channels == ("épaule",)
+    assert any("Windows-1252" in w for w in traj.warnings)
+
+
+def test_single_header_and_row_is_too_short() -> None:
+    """A header plus one row cannot be segmented."""
+    with pytest.raises(TooShortError):
+        read_trajectory(b"t,x\n0,1\n")
+
+
+def test_truncated_mcap_with_nothing_usable_is_refused() -> None:
+    """The MCAP magic and a few bytes: TruncatedFileError."""
+    with pytest.raises(TruncatedFileError):
+        read_trajectory(b"\x89MCAP0\r\n\x01\x02")
+
+
+def test_trc_with_too_few_header_lines_is_malformed() -> None:
+    """A TRC header cut short is refused as malformed."""
+    with pytest.raises(MalformedFileError):
+        read_trajectory(b"PathFileType\t4\t(X/Y/Z)\tx.trc\nDataRate\n")
+
+
+@pytest.mark.parametrize(
+    "options",
+    [ReadOptions(rate=0.0), ReadOptions(rate=float("nan")), ReadOptions(max_gap=-1.0)],
+)
+def test_options_out_of_their_domain_are_refused(options: ReadOptions) -> None:
+    """rate <= 0, NaN rate or a negative max_gap: InvalidOptionError."""
+    data = csv_text(["t", "x"], np.column_stack([np.arange(20) / 10, np.arange(20.0)])).encode()
+    with pytest.raises(InvalidOptionError):
+        read_trajectory(data, options)
+
+
+def test_every_refusal_is_a_value_error() -> None:
+    """Callers may catch ValueError for any bad upload."""
+    with pytest.raises(ValueError):
+        read_trajectory(b"\x00\x01\x02")
+    assert issubclass(EncodingError, IngestError)
