@@ -63,13 +63,28 @@ def _check_dof(n_dof: int, expected: int | None, what: str) -> None:
 
 
 def inspect_recording(data: bytes, reader: dict[str, Any]) -> Outcome:
-    """What the readers find in a recording: format, streams, warnings."""
+    """What the readers find in a recording: format, streams, warnings.
+
+    When the reader fields choose a stream (``topic``, ``body`` or ``columns``) the
+    chosen stream is also read, so a bad choice fails now; its shape is ``selected``.
+    """
 
     def work() -> Outcome:
         from service.ingest import inspect_recording as inspect
+        from service.ingest import read_trajectory
 
-        info = inspect(data, build_read_options(reader))
+        options = build_read_options(reader)
+        info = inspect(data, options)
+        selected = None
+        if any(reader.get(k) for k in ("topic", "body", "columns")):
+            trajectory = read_trajectory(data, options)
+            selected = {
+                "dof": trajectory.n_dof,
+                "n_samples": trajectory.n_samples,
+                "sample_rate": float(trajectory.sample_rate),
+            }
         return {
+            "selected": selected,
             "format": info.format,
             "streams": [
                 {

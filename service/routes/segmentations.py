@@ -112,12 +112,20 @@ async def create_segmentation(
 
 
 def _check_streams(record: RecordingRecord, library: LibraryRecord, reader: dict[str, Any]) -> None:
-    """Refuse at once a recording whose only stream has the wrong number of DOF."""
+    """Refuse at once a recording whose chosen (or only) stream has the wrong number of DOF."""
     streams = record.info.get("streams", [])
-    if len(streams) == 1 and not reader.get("columns") and streams[0]["dof"] != library.dof:
+    selected = record.info.get("selected")
+    chose = any(reader.get(k) for k in ("topic", "body", "columns"))
+    if selected and chose and reader == record.info.get("reader"):
+        dof, what = selected["dof"], "the chosen stream"
+    elif len(streams) == 1 and not chose:
+        dof, what = streams[0]["dof"], f"the stream {streams[0]['name']!r}"
+    else:
+        return
+    if dof != library.dof:
         raise InvalidInputProblem(
-            f"the recording's stream {streams[0]['name']!r} has {streams[0]['dof']} degrees of "
-            f"freedom but library {library.name!r} holds {library.dof}-DOF primitives",
+            f"{what} of the recording has {dof} degrees of freedom but library "
+            f"{library.name!r} holds {library.dof}-DOF primitives",
             slug="dof-mismatch",
             title="DOF mismatch",
         )
