@@ -190,4 +190,4 @@ def test_mouse_json_is_a_2d_stream_with_long_pauses(mcap_dir: Path) -> None:
     assert max(b - a for a, b in err.value.gaps) > 0.8
     traj = read_trajectory(data, ReadOptions(max_gap=1.5))
     assert traj.channels == ("clientX", "clientY") and traj.units == ""
-    assert 1511 <= traj.positions[:, 0].min() and traj.positions[:, 0].max() <= 1863
+    assert traj.positions[:, 0].min() >= 1511 and traj.positions[:, 0].max() <= 1863
