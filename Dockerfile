@@ -1,0 +1,27 @@
+# dmpseg HTTP service: FastAPI + uvicorn on SQLite and a local process pool.
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 \
+    PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    DMPSEG_DB=/data/dmpseg.sqlite3
+
+RUN useradd --create-home --uid 10001 dmpseg \
+    && mkdir -p /data \
+    && chown dmpseg:dmpseg /data
+
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY engine ./engine
+COPY service ./service
+COPY fixtures ./fixtures
+RUN pip install .
+
+USER dmpseg
+VOLUME ["/data"]
+EXPOSE 8000
+
+HEALTHCHECK --interval=30s --timeout=5s --start-period=60s --retries=3 \
+    CMD ["python", "-c", "import urllib.request, sys; sys.exit(0 if urllib.request.urlopen('http://127.0.0.1:8000/health', timeout=4).status == 200 else 1)"]
+
+CMD ["dmpseg", "serve", "--host", "0.0.0.0", "--db", "/data/dmpseg.sqlite3"]
