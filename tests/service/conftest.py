@@ -117,3 +117,73 @@ def needs_engine() -> None:
     """Skip the test until ``engine.segment``, ``train_primitive`` and ``rollout`` exist."""
     if not engine_ready():
         pytest.skip("engine API not there yet")
+
+
+def build_sequence_csv(
+    names: tuple[str, ...] = ("line", "semicircle-up", "squiggle-h"), seed: int = 1
+) -> bytes:
+    """A drawing recording (t,x,y at 100 Hz) joining held-out fixture instances end to end."""
+    from fixtures.drawing import DT, test_instances
+
+    pieces = test_instances(seed)
+    joined = [np.zeros((1, 2))]
+    for name in names:
+        piece = pieces[name][0]
+        joined.append(piece[1:] - piece[0] + joined[-1][-1])
+    positions = np.vstack(joined)
+    rows = ["t,x,y"] + [f"{i * DT:.4f},{x:.6f},{y:.6f}" for i, (x, y) in enumerate(positions)]
+    return ("\n".join(rows) + "\n").encode()
+
+
+@pytest.fixture
+def drawing_csv() -> bytes:
+    """A three-segment 2D drawing recording as CSV bytes."""
+    return build_sequence_csv()
+
+
+async def import_trained_drawing_library(
+    client: httpx.AsyncClient,
+    name: str = "draw",
+    primitives: tuple[str, ...] = ("line", "semicircle-up", "squiggle-h"),
+) -> dict:
+    """Create a 2-DOF library and import primitives trained from the drawing fixture."""
+    import engine
+    from fixtures.drawing import library_demonstrations
+
+    demonstrations, dt = library_demonstrations(0)
+    await client.post("/libraries", json={"name": name, "dof": 2})
+    ids = {}
+    for primitive_name in primitives:
+        trained = engine.train_primitive(demonstrations[primitive_name], dt, name=primitive_name)
+        response = await client.post(
+            f"/libraries/{name}/primitives",
+            json={"name": primitive_name, "parameters": trained.to_dict()},
+        )
+        ids[primitive_name] = response.json()["id"]
+    return ids
+
+
+async def wait_for_job(client: httpx.AsyncClient, url: str, timeout: float = 90.0) -> dict:
+    """Poll a segmentation until it succeeded or failed."""
+    import asyncio
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        body = (await client.get(url)).json()
+        if body["status"] in ("succeeded", "failed"):
+            return body
+        await asyncio.sleep(0.1)
+    raise TimeoutError(f"{url} did not finish in {timeout} s")
+
+
+@pytest.fixture
+def helpers() -> Any:
+    """Async helpers shared by the API tests."""
+
+    class Helpers:
+        running_app = RunningApp
+        import_trained_drawing_library = staticmethod(import_trained_drawing_library)
+        wait_for_job = staticmethod(wait_for_job)
+
+    return Helpers

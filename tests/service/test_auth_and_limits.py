@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import AsyncIterator, Callable
+from typing import Any
 
 import httpx
 import pytest
@@ -13,22 +14,19 @@ from service.settings import Settings
 pytestmark = pytest.mark.anyio
 
 
-async def _run(settings: Settings) -> AsyncIterator[httpx.AsyncClient]:
-    from conftest import RunningApp
-
-    async with RunningApp(settings) as client:
+@pytest.fixture
+async def secured(
+    make_settings: Callable[..., Settings], helpers: Any
+) -> AsyncIterator[httpx.AsyncClient]:
+    async with helpers.running_app(make_settings(api_keys=["k-one", "k-two"])) as client:
         yield client
 
 
 @pytest.fixture
-async def secured(make_settings: Callable[..., Settings]) -> AsyncIterator[httpx.AsyncClient]:
-    async for client in _run(make_settings(api_keys=["k-one", "k-two"])):
-        yield client
-
-
-@pytest.fixture
-async def capped(make_settings: Callable[..., Settings]) -> AsyncIterator[httpx.AsyncClient]:
-    async for client in _run(make_settings(max_upload_mb=0.01)):  # 10 KiB
+async def capped(
+    make_settings: Callable[..., Settings], helpers: Any
+) -> AsyncIterator[httpx.AsyncClient]:
+    async with helpers.running_app(make_settings(max_upload_mb=0.01)) as client:  # 10 KiB
         yield client
 
 
