@@ -187,3 +187,32 @@ def helpers() -> Any:
         wait_for_job = staticmethod(wait_for_job)
 
     return Helpers
+
+
+def build_mcap(positions: np.ndarray, rate: float = 100.0, topic: str = "hand") -> bytes:
+    """An MCAP of JSON messages ``{"x", "y", "z"}`` on one topic, one per sample."""
+    import io
+    import json
+
+    from mcap.writer import Writer
+
+    buffer = io.BytesIO()
+    writer = Writer(buffer)
+    writer.start(profile="", library="dmpseg service tests")
+    schema = writer.register_schema("Hand", "jsonschema", b'{"type": "object"}')
+    channel = writer.register_channel(topic, "json", schema)
+    t0 = 1_700_000_000_000_000_000
+    for i, point in enumerate(positions):
+        stamp = t0 + int(round(i * 1e9 / rate))
+        payload = dict(zip(("x", "y", "z"), (float(v) for v in point), strict=False))
+        writer.add_message(
+            channel, log_time=stamp, publish_time=stamp, data=json.dumps(payload).encode()
+        )
+    writer.finish()
+    return buffer.getvalue()
+
+
+@pytest.fixture
+def make_mcap() -> Callable[..., bytes]:
+    """``make_mcap(positions (n, 3), rate)``: MCAP bytes of JSON position messages."""
+    return build_mcap
