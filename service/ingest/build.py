@@ -159,6 +159,8 @@ def _trim_to_common_span(
 def _long_gaps(
     times: NDArray[np.int64], pos: NDArray[np.float64], max_gap_s: float
 ) -> list[tuple[int, int]]:
+    if not np.isfinite(max_gap_s):
+        return []
     max_gap_ns = int(round(max_gap_s * 1e9))
     gaps: list[tuple[int, int]] = []
     for c in range(pos.shape[1]):

@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from service.ingest.errors import (
+    EmptyFileError,
     MalformedFileError,
     NonNumericError,
     RateRequiredError,
@@ -16,6 +17,7 @@ from service.ingest.errors import (
 from service.ingest.options import ReadOptions
 from service.ingest.table import Table
 from service.ingest.text import parse_number, parse_table, sniff_delimiter, split_cells
+from service.ingest.timebase import to_int_ns
 from service.ingest.units import metres_per_unit, normalize_unit
 
 _TIME_NAME = re.compile(
@@ -47,6 +49,8 @@ def read_generic_csv(lines: list[str], options: ReadOptions) -> Table:
     NonNumericError, NonFiniteError, TooShortError, MalformedFileError
     """
     numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
+    if not numbered:
+        raise EmptyFileError("the table has no non-empty line")
     delimiter = sniff_delimiter([ln for _, ln in numbered])
     rows = [split_cells(ln, delimiter) for _, ln in numbered]
     line_nos = [n for n, _ in numbered]
@@ -182,15 +186,13 @@ def _times(
     if time_col is not None:
         t = parse_table(rows, line_nos, [time_col], [names[time_col]], decimal_comma=decimal_comma)
         _require_cells(t[:, 0], line_nos, names[time_col], time_col)
-        return np.rint((t[:, 0] - t[0, 0]) * ns_per_unit).astype(np.int64) + np.int64(
-            round(t[0, 0] * ns_per_unit)
-        )
+        return to_int_ns(t[:, 0] * ns_per_unit, f"time column {names[time_col]!r}")
     rate = float(options.rate or 0.0)
     if frame_col is not None:
         f = parse_table(rows, line_nos, [frame_col], [names[frame_col]])
         _require_cells(f[:, 0], line_nos, names[frame_col], frame_col)
-        return np.rint((f[:, 0] - f[0, 0]) * 1e9 / rate).astype(np.int64)
-    return np.rint(np.arange(len(rows)) * 1e9 / rate).astype(np.int64)
+        return to_int_ns((f[:, 0] - f[0, 0]) * 1e9 / rate, f"frame column {names[frame_col]!r}")
+    return to_int_ns(np.arange(len(rows)) * 1e9 / rate, "row index")
 
 
 def _require_cells(col: NDArray[np.float64], line_nos: list[int], name: str, idx: int) -> None:

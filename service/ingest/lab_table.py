@@ -8,6 +8,7 @@ from numpy.typing import NDArray
 from service.ingest.errors import MalformedFileError, NonNumericError, TooShortError
 from service.ingest.table import Table
 from service.ingest.text import parse_table, split_cells
+from service.ingest.timebase import to_int_ns
 
 Column = tuple[str, str]  # (stream name, axis)
 
@@ -108,9 +109,9 @@ def _times(
 ) -> NDArray[np.int64]:
     if frame_col is not None and rate:
         frames = _required(rows, line_nos, frame_col, "Frame")
-        return np.rint(frames * (1e9 / rate)).astype(np.int64)
+        return to_int_ns(frames * (1e9 / rate), "Frame")
     if time_col is not None:
-        return np.rint(_required(rows, line_nos, time_col, "Time") * 1e9).astype(np.int64)
+        return to_int_ns(_required(rows, line_nos, time_col, "Time") * 1e9, "Time")
     raise MalformedFileError("neither a time column nor a frame column with a frame rate")
 
 

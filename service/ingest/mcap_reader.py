@@ -34,6 +34,7 @@ from service.ingest.messages import (
     known_layout,
     looks_like_derivative,
 )
+from service.ingest.timebase import MAX_ABS_NS
 
 _ENCODINGS = ("cdr", "protobuf", "json")
 Decoder = Callable[[bytes], Any]
@@ -182,6 +183,10 @@ def _native_decoder(
 
 def _take_message(message: Message, state: _ChannelState, scan: _Scan) -> None:
     if state.skip or state.decode is None:
+        return
+    if message.log_time >= MAX_ABS_NS:
+        state.failures += 1
+        state.first_error = state.first_error or f"log time {message.log_time} out of range"
         return
     try:
         decoded = state.decode(message.data)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 XYZ = ("x", "y", "z")
+_MAX_NS = 2**62  # stamps beyond this are not trusted (see service.ingest.timebase)
 _INDEX = "#index"
 
 
@@ -170,7 +171,7 @@ def stamp_ns(obj: Any) -> int | None:
     if sec is None and nsec is None:
         return None
     total = int(sec or 0) * 1_000_000_000 + int(nsec or 0)
-    return total if total > 0 else None
+    return total if 0 < total < _MAX_NS else None
 
 
 def _first_number(obj: Any, names: tuple[str, ...]) -> float | None:
@@ -182,7 +183,7 @@ def _first_number(obj: Any, names: tuple[str, ...]) -> float | None:
 
 
 def _number_stamp(value: float) -> int | None:
-    if not math.isfinite(value) or value <= 0 or value > 9.2e18:
+    if not math.isfinite(value) or value <= 0 or value >= _MAX_NS:
         return None
     for limit, scale in ((1e11, 1e9), (1e14, 1e6), (1e17, 1e3)):
         if value < limit:

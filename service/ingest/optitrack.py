@@ -31,6 +31,8 @@ def read_optitrack(lines: list[str], options: ReadOptions) -> Table:
     MalformedFileError
         No ``Frame`` header row, or no position columns.
     """
+    if not lines:
+        raise MalformedFileError("Motive CSV without lines")
     meta = _metadata(split_cells(lines[0], ","))
     axis_index = _axis_row(lines)
     header = _header_rows(lines[1:axis_index])

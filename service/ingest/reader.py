@@ -126,7 +126,7 @@ def _check_options(data: bytes, options: ReadOptions) -> None:
         raise EmptyFileError("the file is empty (0 bytes)")
     if not options.max_gap >= 0:
         raise InvalidOptionError(f"max_gap must be >= 0 seconds, got {options.max_gap}")
-    if options.rate is not None and not options.rate > 0:
+    if options.rate is not None and not (0 < options.rate < float("inf")):
         raise InvalidOptionError(f"rate must be a positive number of Hz, got {options.rate}")
 
 

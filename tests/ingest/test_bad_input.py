@@ -81,13 +81,25 @@ def test_trc_with_too_few_header_lines_is_malformed() -> None:
 
 @pytest.mark.parametrize(
     "options",
-    [ReadOptions(rate=0.0), ReadOptions(rate=float("nan")), ReadOptions(max_gap=-1.0)],
+    [
+        ReadOptions(rate=0.0),
+        ReadOptions(rate=float("nan")),
+        ReadOptions(rate=float("inf")),
+        ReadOptions(max_gap=-1.0),
+    ],
 )
 def test_options_out_of_their_domain_are_refused(options: ReadOptions) -> None:
     """rate <= 0, NaN rate or a negative max_gap: InvalidOptionError."""
     data = csv_text(["t", "x"], np.column_stack([np.arange(20) / 10, np.arange(20.0)])).encode()
     with pytest.raises(InvalidOptionError):
         read_trajectory(data, options)
+
+
+def test_time_beyond_the_int64_range_is_refused() -> None:
+    """A time of 1e12 s cannot be held in int64 nanoseconds: an IngestError, no overflow."""
+    rows = np.column_stack([np.arange(20) * 1e11, np.arange(20.0)])
+    with pytest.raises(MalformedFileError, match="out of range"):
+        read_trajectory(csv_text(["t", "x"], rows).encode())
 
 
 def test_every_refusal_is_a_value_error() -> None:

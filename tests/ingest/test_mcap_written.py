@@ -61,7 +61,9 @@ def test_tf_child_frames_are_separate_streams(rng) -> None:
 def test_json_without_summary_reads_and_uses_log_time(rng) -> None:
     """A file with no summary section; messages without a stamp use their log time."""
     pos = sine_positions(40, rng)
-    messages = [(int(t), {"x": p[0], "y": p[1], "z": p[2]}) for t, p in zip(_times(40), pos)]
+    messages = [
+        (int(t), {"x": p[0], "y": p[1], "z": p[2]}) for t, p in zip(_times(40), pos, strict=True)
+    ]
     traj = read_trajectory(json_mcap(messages, summary=False))
     np.testing.assert_allclose(traj.positions, pos)
     assert traj.timestamps_ns[0] == T0 and traj.units == ""
@@ -76,10 +78,10 @@ def test_json_foxglove_pose_in_frame_uses_its_timestamp(rng) -> None:
             {
                 "timestamp": {"sec": int(t // 10**9), "nsec": int(t % 10**9)},
                 "frame_id": "world",
-                "pose": {"position": dict(zip("xyz", p)), "orientation": {"w": 1}},
+                "pose": {"position": dict(zip("xyz", p, strict=True)), "orientation": {"w": 1}},
             },
         )
-        for t, p in zip(_times(30), pos)
+        for t, p in zip(_times(30), pos, strict=True)
     ]
     traj = read_trajectory(json_mcap(messages, schema_name="foxglove.PoseInFrame"))
     np.testing.assert_allclose(traj.positions, pos)
@@ -90,7 +92,7 @@ def test_unsorted_messages_are_sorted(rng) -> None:
     """Messages written out of time order come back in order, with a warning."""
     pos = sine_positions(40, rng)
     order = rng.permutation(40)
-    messages = [(int(_times(40)[i]), dict(zip("xyz", pos[i]))) for i in order]
+    messages = [(int(_times(40)[i]), dict(zip("xyz", pos[i], strict=True))) for i in order]
     traj = read_trajectory(json_mcap(messages, summary=False))
     np.testing.assert_allclose(traj.positions, pos)
     assert any("sorted" in w for w in traj.warnings)
@@ -99,7 +101,9 @@ def test_unsorted_messages_are_sorted(rng) -> None:
 def test_duplicate_stamps_keep_the_last_message(rng) -> None:
     """Two messages at one time: the later one in the file wins, with a warning."""
     pos = sine_positions(40, rng)
-    messages = [(int(t), dict(zip("xyz", p))) for t, p in zip(_times(40), pos)]
+    messages = [
+        (int(t), dict(zip("xyz", p, strict=True))) for t, p in zip(_times(40), pos, strict=True)
+    ]
     messages.insert(11, (int(_times(40)[10]), {"x": 0.0, "y": 0.0, "z": 0.0}))
     traj = read_trajectory(json_mcap(messages))
     np.testing.assert_allclose(traj.positions[10], [0.0, 0.0, 0.0])
