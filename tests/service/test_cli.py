@@ -1,0 +1,83 @@
+"""The `dmpseg` command line on a database file, without a server."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from engine.primitive import Primitive
+from service.cli import build_parser, main
+from service.store import Store
+
+
+def test_library_create_export_import_delete_round_trip(
+    tmp_path: Path, make_primitive: Callable[..., Primitive], capsys: pytest.CaptureFixture
+) -> None:
+    """A library exported to JSON imports under a new name with identical parameters."""
+    db = str(tmp_path / "db.sqlite3")
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    store = Store(Path(db))
+    store.primitives.add("draw", "circle", "demonstrations", make_primitive(2).to_dict())
+    store.close()
+    out = tmp_path / "draw.json"
+    assert main(["library", "export", "draw", "-o", str(out), "--db", db]) == 0
+    assert main(["library", "import", str(out), "--name", "copy", "--db", db]) == 0
+    capsys.readouterr()
+    assert main(["library", "list", "--json", "--db", db]) == 0
+    listed = {lib["name"]: lib for lib in json.loads(capsys.readouterr().out)}
+    assert listed["copy"]["n_primitives"] == 1 and listed["copy"]["dof"] == 2
+    store = Store(Path(db))
+    original, copied = store.primitives.all("draw")[0], store.primitives.all("copy")[0]
+    assert {**copied.parameters, "origin": "x"} == {**original.parameters, "origin": "x"}
+    assert copied.origin == "imported"
+    store.close()
+    assert main(["library", "delete", "copy", "--db", db]) == 0
+
+
+def test_errors_exit_with_status_1_and_a_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """A duplicate library or an unknown one is reported on stderr with exit status 1."""
+    db = str(tmp_path / "db.sqlite3")
+    assert main(["library", "create", "a", "--dof", "2", "--db", db]) == 0
+    assert main(["library", "create", "a", "--dof", "2", "--db", db]) == 1
+    recording = tmp_path / "r.csv"
+    recording.write_text("t,x,y\n0,0,0\n")
+    assert main(["segment", str(recording), "--library", "zz", "--db", db]) == 1
+    assert "no library named 'zz'" in capsys.readouterr().err
+
+
+def test_serve_options_parse() -> None:
+    """`dmpseg serve` takes host, port, db and workers."""
+    args = build_parser().parse_args(
+        ["serve", "--host", "0.0.0.0", "--port", "9000", "--db", "x.db", "--workers", "3"]
+    )
+    assert (args.host, args.port, args.db, args.workers) == ("0.0.0.0", 9000, "x.db", 3)
+
+
+@pytest.mark.usefixtures("needs_engine")
+def test_segment_stores_a_job_and_prints_json(
+    tmp_path: Path,
+    make_csv: Callable[..., bytes],
+    drawing_csv: bytes,
+    capsys: pytest.CaptureFixture,
+) -> None:
+    """Train from a CSV, then segment a recording: JSON segments cover every sample."""
+    db = str(tmp_path / "db.sqlite3")
+    demo = tmp_path / "demo.csv"
+    demo.write_bytes(make_csv(2, 150))
+    seq = tmp_path / "seq.csv"
+    seq.write_bytes(drawing_csv)
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    assert main(["library", "train", "draw", "--primitive", "wave", str(demo), "--db", db]) == 0
+    capsys.readouterr()
+    assert main(["segment", str(seq), "--library", "draw", "--json", "--db", db]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["segments"][0]["start"] == 0
+    assert result["segments"][-1]["end"] == result["n_samples"]
+    store = Store(Path(db))
+    assert store.jobs.get(result["id"]).status == "succeeded"
+    store.close()
