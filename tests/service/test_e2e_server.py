@@ -41,7 +41,8 @@ def _wait_healthy(base: str, process: subprocess.Popen, timeout: float = 60.0) -
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A running `dmpseg serve` with an API key, a 1 MiB upload cap and two workers."""
-    db = tmp_path_factory.mktemp("e2e") / "dmpseg.sqlite3"
+    directory = tmp_path_factory.mktemp("e2e")
+    db, log_path = directory / "dmpseg.sqlite3", directory / "server.log"
     port = _free_port()
     env = {
         **os.environ,
@@ -50,6 +51,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         "DMPSEG_SEED_LIBRARIES": "false",
         "PYTHONPATH": str(ROOT),
     }
+    log_file = log_path.open("wb")
     process = subprocess.Popen(
         [
             sys.executable,
@@ -83,8 +85,8 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-    log = process.stderr.read().decode() if process.stderr else ""
-    assert KEY not in log
+        log_file.close()
+    assert KEY not in log_path.read_text()
 
 
 @pytest.fixture
