@@ -105,22 +105,29 @@ async def test_segments_cover_the_recording_and_name_library_primitives(
 async def test_learned_primitives_join_the_library(
     client: httpx.AsyncClient, drawing_csv: bytes, helpers: Any
 ) -> None:
-    """With a library lacking a primitive, learning adds 'learned-N' primitives that the
-    segments refer to, and the library version grows."""
-    await helpers.import_trained_drawing_library(client, primitives=("line",))
-    before = (await client.get("/libraries/draw")).json()["version"]
+    """Segmenting against an empty library with learning on adds 'learned-N' primitives
+    in one step (the version grows by one) and every segment refers to one of them."""
+    await client.post("/libraries", json={"name": "empty", "dof": 2})
     response = await client.post(
-        "/segmentations", data={"library": "draw"}, files={"file": ("seq.csv", drawing_csv)}
+        "/segmentations", data={"library": "empty"}, files={"file": ("seq.csv", drawing_csv)}
     )
+    assert response.status_code == 202, response.text
     job = await helpers.wait_for_job(client, response.headers["location"])
     assert job["status"] == "succeeded", job["error"]
     learned = job["result"]["learned_primitives"]
-    if learned:
-        primitive = (await client.get(f"/libraries/draw/primitives/{learned[0]}")).json()
-        assert primitive["origin"] == "learned" and primitive["name"].startswith("learned-")
-        assert (await client.get("/libraries/draw")).json()["version"] == before + 1
-        referred = {s["primitive_id"] for s in job["result"]["segments"] if s["learned"]}
-        assert referred <= set(learned)
+    assert learned
+    listed = (await client.get("/libraries/empty/primitives")).json()
+    assert sorted(p["id"] for p in listed["items"]) == sorted(learned)
+    assert {p["origin"] for p in listed["items"]} == {"learned"}
+    assert all(p["name"].startswith("learned-") for p in listed["items"])
+    library = (await client.get("/libraries/empty")).json()
+    assert library["version"] == job["library_version"] + 1
+    segments = job["result"]["segments"]
+    assert all(s["learned"] and s["primitive_id"] in learned for s in segments)
+    renamed = await client.patch(
+        f"/libraries/empty/primitives/{learned[0]}", json={"name": "stroke"}
+    )
+    assert renamed.json()["name"] == "stroke"
 
 
 @pytest.mark.usefixtures("needs_engine")
