@@ -43,6 +43,7 @@ class SegmentOptions:
     min_duration: float = 0.3
     max_duration: float = 3.0
     n_basis: int = 20
+    refine: bool = False
 
     def __post_init__(self) -> None:
         if self.method not in ("dmp", "dtw"):

@@ -1,0 +1,46 @@
+"""dmpseg engine: movement segmentation and recognition with stochastic DMPs.
+
+A plain numpy/scipy library (no web or I/O code) implementing Meier, Theodorou and
+Schaal (AISTATS 2012): primitives are Dynamic Movement Primitives, pieces of a recording
+are scored by the likelihood of a primitive's linear-dynamical-system form, cuts are
+chosen by a greedy (the paper's) or global search, and pieces that match nothing become
+new primitives.
+"""
+
+from engine.candidates import candidate_points, cut_profile
+from engine.completion import complete_trajectory, learn_primitive, piece_evidence
+from engine.dtw import dtw_distance
+from engine.errors import (
+    EngineError,
+    InvalidPrimitiveError,
+    InvalidTrajectoryError,
+    LibraryMismatchError,
+)
+from engine.evidence import log_evidence
+from engine.primitive import Primitive
+from engine.reproduction import reproduce_segment, rollout
+from engine.result import Segment, SegmentationResult, SegmentOptions
+from engine.segmentation import segment
+from engine.training import train_primitive
+
+__all__ = [
+    "EngineError",
+    "InvalidPrimitiveError",
+    "InvalidTrajectoryError",
+    "LibraryMismatchError",
+    "Primitive",
+    "Segment",
+    "SegmentOptions",
+    "SegmentationResult",
+    "candidate_points",
+    "complete_trajectory",
+    "cut_profile",
+    "dtw_distance",
+    "learn_primitive",
+    "log_evidence",
+    "piece_evidence",
+    "reproduce_segment",
+    "rollout",
+    "segment",
+    "train_primitive",
+]

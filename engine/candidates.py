@@ -1,0 +1,86 @@
+"""Step 1: candidate cut points, the local minima of ``h(t) = v(t)^2 + v'(t)^2``."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import savgol_filter
+
+FloatArray = NDArray[np.float64]
+
+
+def _window(n: int, dt: float, smoothing: float) -> tuple[int, int]:
+    win = int(round(smoothing / dt)) | 1
+    win = max(5, win)
+    if win > n:
+        win = n if n % 2 == 1 else n - 1
+    return win, min(3, win - 1)
+
+
+def smoothed_velocity(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
+    """Velocity in units per second from a Savitzky-Golay filter, shape (n, n_dof)."""
+    win, order = _window(y.shape[0], dt, smoothing)
+    return savgol_filter(y, win, order, deriv=1, delta=dt, axis=0)
+
+
+def cut_profile(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
+    """The profile ``h(t)`` whose minima are candidate cuts.
+
+    ``v`` is the speed ``|y'|`` and ``v'`` the magnitude of the acceleration, both from a
+    Savitzky-Golay filter over ``smoothing`` seconds. Each term is divided by its mean
+    over the recording, so ``h`` is dimensionless and its minima do not depend on the
+    unit of length or the sample rate.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, n_dof)
+    dt : float
+        Sample period in seconds.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    win, order = _window(y.shape[0], dt, smoothing)
+    v = savgol_filter(y, win, order, deriv=1, delta=dt, axis=0)
+    a = savgol_filter(y, win, order, deriv=2, delta=dt, axis=0)
+    v2 = np.sum(v**2, axis=1)
+    a2 = np.sum(a**2, axis=1)
+    return v2 / max(float(v2.mean()), 1e-300) + a2 / max(float(a2.mean()), 1e-300)
+
+
+def local_minima(h: FloatArray) -> NDArray[np.int64]:
+    """Indices of the interior local minima of ``h`` (plateaus give their middle)."""
+    n = h.shape[0]
+    if n < 3:
+        return np.empty(0, dtype=np.int64)
+    out = []
+    i = 1
+    while i < n - 1:
+        if h[i] < h[i - 1]:
+            j = i
+            while j + 1 < n and h[j + 1] == h[i]:
+                j += 1
+            if j + 1 < n and h[j + 1] > h[i]:
+                out.append((i + j) // 2)
+            i = j + 1
+        else:
+            i += 1
+    return np.asarray(out, dtype=np.int64)
+
+
+def candidate_points(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> NDArray[np.int64]:
+    """Candidate cut points of a recording: the local minima of :func:`cut_profile`.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, n_dof)
+    dt : float
+        Sample period in seconds.
+
+    Returns
+    -------
+    ndarray of int, shape (n_candidates,)
+        Sorted sample indices, excluding the first and last sample.
+    """
+    return local_minima(cut_profile(y, dt, smoothing=smoothing))

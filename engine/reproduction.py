@@ -1,0 +1,73 @@
+"""Reproduction: the trajectory a primitive generates (what a robot replays)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine import dmp
+from engine.errors import InvalidTrajectoryError
+from engine.primitive import Primitive
+from engine.result import Segment
+
+FloatArray = NDArray[np.float64]
+
+
+def rollout(
+    primitive: Primitive,
+    *,
+    start: FloatArray,
+    goal: FloatArray,
+    duration: float,
+    dt: float,
+    start_velocity: FloatArray | None = None,
+    n_steps: int | None = None,
+) -> FloatArray:
+    """Generate the primitive's movement from ``start`` to ``goal``.
+
+    Parameters
+    ----------
+    start, goal : ndarray, shape (n_dof,)
+        In the unit of the primitive's training data.
+    duration : float
+        Movement duration ``1 / tau`` in seconds.
+    dt : float
+        Sample period of the output in seconds.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, n_dof)
+        Sampled at ``t = arange(n_steps) * dt``; ``n_steps = round(duration / dt) + 1``.
+    """
+    start = np.asarray(start, dtype=float).reshape(-1)
+    goal = np.asarray(goal, dtype=float).reshape(-1)
+    for name, v in (("start", start), ("goal", goal)):
+        if v.shape != (primitive.n_dof,) or not np.all(np.isfinite(v)):
+            raise InvalidTrajectoryError(
+                f"{name} must be {primitive.n_dof} finite numbers, got {v.tolist()}"
+            )
+    if not (np.isfinite(duration) and duration > 0):
+        raise InvalidTrajectoryError(f"duration must be positive seconds, got {duration}")
+    if not (np.isfinite(dt) and 0 < dt <= duration):
+        raise InvalidTrajectoryError(f"dt must be in (0, duration], got {dt}")
+    if round(duration / dt) > 1_000_000:
+        raise InvalidTrajectoryError("duration / dt exceeds 1,000,000 samples")
+    return dmp.rollout(
+        primitive.weights, primitive.delta_g, primitive.scaled,
+        start=start, goal=goal, duration=duration, dt=dt, n_steps=n_steps,
+        start_velocity=start_velocity,
+        alpha_z=primitive.alpha_z, beta_z=primitive.beta_z, alpha_x=primitive.alpha_x,
+    )
+
+
+def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> FloatArray:
+    """Regenerate a recognised segment at its fitted ``tau``, goal and start.
+
+    Returns
+    -------
+    ndarray, shape (segment.end - segment.start, n_dof)
+    """
+    n = segment.end - segment.start
+    p0 = np.asarray(segment.p0 if segment.p0 else segment.goal, dtype=float)
+    return rollout(primitive, start=p0, goal=np.asarray(segment.goal), duration=1.0 / segment.tau,
+                   dt=dt, n_steps=n)

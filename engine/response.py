@@ -1,0 +1,110 @@
+"""Linear responses of a primitive's rollout to its free parameters.
+
+For a fixed time scale ``tau`` the discretised DMP is linear in its goal ``g``, start
+``p0`` and start velocity ``v0``. Per DOF ``d`` the position after ``k`` steps is::
+
+    p_k = g G_k + p0 P_k + v0 V_k + F_k
+
+with, for a scaled DOF (``s = (g - p0) / delta_g``)::
+
+    G_k = alpha_z beta_z step_k + force_k / delta_g      P_k = hom_p_k - force_k / delta_g
+    F_k = 0
+
+and for an unscaled DOF (``s = 1``)::
+
+    G_k = alpha_z beta_z step_k      P_k = hom_p_k      F_k = force_k
+
+where ``hom_p`` / ``hom_v`` are the free responses to a unit start position / velocity,
+``step`` the response to a unit constant input and ``force`` the response to the input
+``f(x_k)``. A :class:`ResponseBank` holds these for a grid of ``tau`` values, so fitting
+``(g, p0, v0)`` of any piece at any of those ``tau`` is a small least-squares problem.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.dmp import basis_activations, zoh_transition
+from engine.primitive import Primitive
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ResponseBank:
+    """Responses of one primitive on a ``tau`` grid.
+
+    Attributes
+    ----------
+    taus : ndarray, shape (n_tau,)
+        Time scales in 1/s.
+    design : ndarray, shape (n_tau, n_steps, n_dof, 3)
+        Columns ``(G, P, V)`` per step and DOF.
+    offset : ndarray, shape (n_tau, n_steps, n_dof)
+        ``F`` per step and DOF.
+    dt : float
+    """
+
+    taus: FloatArray
+    design: FloatArray
+    offset: FloatArray
+    dt: float
+
+    @property
+    def n_steps(self) -> int:
+        return int(self.design.shape[1])
+
+
+def response_bank(primitive: Primitive, taus: FloatArray, n_steps: int, dt: float) -> ResponseBank:
+    """Simulate the unit responses of ``primitive`` for every ``tau`` in ``taus``.
+
+    Parameters
+    ----------
+    taus : ndarray, shape (n_tau,)
+        Time scales in 1/s.
+    n_steps : int
+        Number of samples (the start sample included).
+    dt : float
+        Sample period in seconds.
+    """
+    taus = np.asarray(taus, dtype=float)
+    n_tau, n_dof = taus.shape[0], primitive.n_dof
+    phis = np.empty((n_tau, 2, 2))
+    gammas = np.empty((n_tau, 2))
+    for i, tau in enumerate(taus):
+        phis[i], gammas[i] = zoh_transition(
+            tau, dt, alpha_z=primitive.alpha_z, beta_z=primitive.beta_z
+        )
+    k = np.arange(n_steps)
+    x = np.exp(-primitive.alpha_x * taus[:, None] * dt * k[None, :])  # (n_tau, n_steps)
+    act = basis_activations(x.reshape(-1), primitive.n_basis, primitive.alpha_x)
+    f = (act @ primitive.weights).reshape(n_tau, n_steps, n_dof)
+
+    hom = np.zeros((n_tau, n_steps, 2, 2))  # Phi^k
+    step = np.zeros((n_tau, n_steps, 2))
+    force = np.zeros((n_tau, n_steps, 2, n_dof))
+    hom[:, 0] = np.eye(2)
+    for j in range(1, n_steps):
+        hom[:, j] = np.einsum("tab,tbc->tac", phis, hom[:, j - 1])
+        step[:, j] = np.einsum("tab,tb->ta", phis, step[:, j - 1]) + gammas
+        force[:, j] = (
+            np.einsum("tab,tbd->tad", phis, force[:, j - 1])
+            + gammas[:, :, None] * f[:, j - 1][:, None, :]
+        )
+    hom_p = hom[:, :, 1, 1]  # position from unit start position
+    hom_v = hom[:, :, 1, 0] / taus[:, None]  # position from unit start velocity (z0 = v0 / tau)
+    step_p = step[:, :, 1]
+    force_p = force[:, :, 1, :]  # (n_tau, n_steps, n_dof)
+
+    az_bz = primitive.alpha_z * primitive.beta_z
+    scaled = primitive.scaled
+    dg = np.where(scaled, primitive.delta_g, 1.0)
+    g_col = az_bz * step_p[:, :, None] + np.where(scaled, force_p / dg, 0.0)
+    p_col = hom_p[:, :, None] - np.where(scaled, force_p / dg, 0.0)
+    v_col = np.broadcast_to(hom_v[:, :, None], g_col.shape)
+    design = np.stack([g_col, p_col, v_col], axis=-1)
+    offset = np.where(scaled, 0.0, force_p)
+    return ResponseBank(taus=taus, design=np.ascontiguousarray(design), offset=offset, dt=dt)

@@ -1,0 +1,234 @@
+"""Scoring pieces of a recording against a primitive: the engine's hot loop.
+
+A piece ``y[a : a + h]`` is scored against a primitive by the likelihood of the
+stochastic DMP in the limit of vanishing process noise (``Q -> 0``), with the
+observation noise ``R`` at its maximum-likelihood value: for each ``tau`` of the
+primitive's :class:`~engine.response.ResponseBank`, the goal, start and start velocity
+of every DOF follow from least squares (the rollout is linear in them), and ``R_d`` is
+the mean squared residual of DOF ``d``. Because all quantities are prefix sums over the
+piece, one pass scores every candidate end at once.
+
+Normalised score
+----------------
+The per-sample log-likelihood of a Gaussian carries ``-1/2 ln(2 pi R)`` per DOF, so it
+shifts with the unit of length and grows with the number of DOF. The engine reports::
+
+    score = mean over DOF of  -1/2 [ ln(2 pi e (R_d + floor) / A^2) ]
+
+where ``A`` is the recording's length scale (:func:`length_scale`) and
+``floor = (FLOOR_RATIO * A)^2`` a noise floor that keeps a DOF which does not move from
+dominating. The score is dimensionless and per DOF, so one threshold serves any unit,
+sample rate and number of DOF. It is the paper's per-sample log-likelihood ``l_k / h_k``
+divided by the number of DOF, measured in units of ``A``.
+
+Duration constraint
+-------------------
+A piece must cover between ``R_LO`` and ``R_HI`` of the primitive's fitted duration
+``1 / tau``: a cut is a movement's end (Section 4.1 of the paper: the phase is small
+there), not a point in its middle. Without it a partial stroke of a wrong primitive
+scores as well as a whole right one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.response import ResponseBank
+
+FloatArray = NDArray[np.float64]
+
+R_LO = 0.8
+R_HI = 1.15
+FLOOR_RATIO = 1e-3
+#: Prior sd of ``g - p0`` of an unscaled DOF, relative to the piece's extent.
+GOAL_PRIOR = 0.1
+#: Weight of the prior of ``p0`` around the first sample, in observations.
+START_WEIGHT = 10.0
+#: Prior sd of the start velocity around the observed one, in extents per duration.
+VELOCITY_PRIOR = 0.3
+#: Smallest relative noise variance used when scoring with a primitive's learned noise.
+NOISE_FLOOR = 1e-4
+_LOG_2PIE = float(np.log(2 * np.pi * np.e))
+
+
+@dataclass(frozen=True)
+class PieceFits:
+    """Best fit of one primitive to pieces that share a start and differ in end.
+
+    Attributes
+    ----------
+    lengths : ndarray of int, shape (n_ends,)
+        Piece lengths ``h`` in samples (start and end sample included).
+    score : ndarray, shape (n_ends,)
+        Normalised per-sample score (``-inf`` where no ``tau`` is admissible).
+    tau : ndarray, shape (n_ends,)
+        Fitted time scale in 1/s.
+    theta : ndarray, shape (n_ends, n_dof, 3)
+        Fitted ``(g, p0, v0)`` per DOF.
+    """
+
+    lengths: NDArray[np.int64]
+    score: FloatArray
+    tau: FloatArray
+    theta: FloatArray
+
+
+def length_scale(y: FloatArray, dt: float, lag: float = 1.0) -> float:
+    """Typical displacement of the recording over ``lag`` seconds, per DOF (RMS).
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, n_dof)
+    """
+    k = max(1, min(int(round(lag / dt)), y.shape[0] - 1))
+    d = y[k:] - y[:-k]
+    a = float(np.sqrt(np.mean(d**2)))
+    return a if a > 0 else 1.0
+
+
+def fit_piece_ends(
+    bank: ResponseBank,
+    y: FloatArray,
+    lengths: NDArray[np.int64],
+    scale: float,
+    *,
+    noise: FloatArray | None = None,
+    anchored: NDArray[np.bool_] | None = None,
+    anchor: FloatArray | None = None,
+    start_velocity: FloatArray | None = None,
+    r_lo: float = R_LO,
+    r_hi: float = R_HI,
+) -> PieceFits:
+    """Fit the primitive behind ``bank`` to ``y[:h]`` for every ``h`` in ``lengths``.
+
+    Parameters
+    ----------
+    bank : ResponseBank
+        Responses with ``n_steps >= max(lengths)``.
+    y : ndarray, shape (n, n_dof)
+        The recording from the piece's first sample on (``n >= max(lengths)``).
+    lengths : ndarray of int, shape (n_ends,)
+        Piece lengths in samples, each at least 4.
+    scale : float
+        Length scale ``A`` of the recording.
+    noise : ndarray, shape (n_dof,), optional
+        The primitive's relative noise variance; the residual variance of a piece of
+        extent ``E`` is then ``noise * E^2`` (the learned ``R``), and the start state gets
+        a Gaussian prior (the ``p(s_1)`` of the paper's complete-data likelihood):
+        ``p0`` around the first sample, ``v0`` around the observed start velocity.
+        Without it ``R`` takes its maximum-likelihood value per piece and no prior is used.
+    anchored : ndarray of bool, shape (n_dof,), optional
+        Unscaled DOF whose ``g - p0`` gets a prior around ``anchor``.
+    anchor : ndarray, shape (n_dof,), optional
+        The primitive's ``delta_g``.
+    start_velocity : ndarray, shape (n_dof,), optional
+        Observed velocity at the piece's first sample (units per second).
+    """
+    lengths = np.asarray(lengths, dtype=np.int64)
+    n_ends = lengths.shape[0]
+    n_dof = y.shape[1]
+    if n_ends == 0:
+        return PieceFits(lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)))
+    L = int(lengths.max())
+    X = bank.design[:, :L]  # (n_tau, L, dof, 3)
+    t = y[None, :L, :] - bank.offset[:, :L]  # (n_tau, L, dof)
+    idx = lengths - 1
+    sxx = np.cumsum(X[..., :, None] * X[..., None, :], axis=1)[:, idx]  # (n_tau, n_ends, dof, 3, 3)
+    sxy = np.cumsum(X * t[..., None], axis=1)[:, idx]  # (n_tau, n_ends, dof, 3)
+    syy = np.cumsum(t * t, axis=1)[:, idx]  # (n_tau, n_ends, dof)
+    sxx = sxx + 1e-9 * np.trace(sxx, axis1=-2, axis2=-1)[..., None, None] * np.eye(3)
+    cover = bank.taus[:, None] * (lengths[None, :] - 1) * bank.dt  # (n_tau, n_ends)
+    if noise is None:
+        theta = np.linalg.solve(sxx, sxy[..., None])[..., 0]
+        sse = np.maximum(syy - np.einsum("...i,...i->...", sxy, theta), 0.0)
+        r = sse / lengths[None, :, None]
+        floor = (FLOOR_RATIO * scale) ** 2
+        score = -0.5 * (np.log((r + floor) / scale**2) + _LOG_2PIE).mean(axis=-1)
+    else:
+        noise = np.maximum(noise, NOISE_FLOOR)
+        ext = piece_extent(y[:L])[idx]  # (n_ends,)
+        var = noise[None, :] * ext[:, None] ** 2  # (n_ends, dof)
+        lam, b, q = _start_prior(
+            y[0], start_velocity, noise, anchored, anchor, cover, bank.taus, lengths, bank.dt
+        )
+        sxx = sxx + lam
+        sxy = sxy + b
+        syy = syy + q
+        theta = np.linalg.solve(sxx, sxy[..., None])[..., 0]
+        sse = np.maximum(syy - np.einsum("...i,...i->...", sxy, theta), 0.0)
+        score = -0.5 * (
+            np.log(2 * np.pi * var / scale**2)[None] + sse / (lengths[None, :, None] * var[None])
+        ).mean(axis=-1)
+    admissible = (cover >= r_lo) & (cover <= r_hi)
+    score = np.where(admissible, score, -np.inf)
+    best = np.argmax(score, axis=0)
+    cols = np.arange(n_ends)
+    return PieceFits(
+        lengths=lengths,
+        score=score[best, cols],
+        tau=bank.taus[best],
+        theta=theta[best, cols],
+    )
+
+
+def _start_prior(
+    y0: FloatArray,
+    v0: FloatArray | None,
+    noise: FloatArray,
+    anchored: NDArray[np.bool_] | None,
+    anchor: FloatArray | None,
+    cover: FloatArray,
+    taus: FloatArray,
+    lengths: NDArray[np.int64],
+    dt: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Prior precision, precision-weighted mean and quadratic term, in residual units.
+
+    Each term ``w (c . theta - m)^2`` is the negative log prior times twice the noise
+    variance, so it adds to the sum of squared residuals. Returns arrays broadcastable
+    to (n_tau, n_ends, n_dof, 3, 3), (..., 3) and (...).
+    """
+    n_dof = y0.shape[0]
+    n_tau, n_ends = cover.shape
+    lam = np.zeros((n_tau, n_ends, n_dof, 3, 3))
+    b = np.zeros((n_tau, n_ends, n_dof, 3))
+    q = np.zeros((n_tau, n_ends, n_dof))
+    # p0 close to the first sample: as strong as START_WEIGHT observations of it.
+    lam[..., 1, 1] += START_WEIGHT
+    b[..., 1] += START_WEIGHT * y0
+    q += START_WEIGHT * y0**2
+    # v0 close to the observed start velocity, sd VELOCITY_PRIOR * extent / duration;
+    # in residual units the weight is noise * duration^2 / VELOCITY_PRIOR^2.
+    vm = np.zeros(n_dof) if v0 is None else np.asarray(v0, dtype=float)
+    duration = (1.0 / taus)[:, None, None]
+    wv = noise[None, None, :] * duration**2 / VELOCITY_PRIOR**2
+    wv = np.broadcast_to(wv, (n_tau, n_ends, n_dof))
+    lam[..., 2, 2] += wv
+    b[..., 2] += wv * vm
+    q += wv * vm**2
+    if anchored is not None and np.any(anchored):
+        c = np.array([1.0, -1.0, 0.0])
+        w = np.where(anchored, noise / GOAL_PRIOR**2, 0.0)
+        m = np.zeros(n_dof) if anchor is None else np.where(anchored, anchor, 0.0)
+        lam += w[:, None, None] * np.outer(c, c)
+        b += (w * m)[:, None] * c
+        q += w * m**2
+    return lam, b, q
+
+
+def piece_extent(y: FloatArray) -> FloatArray:
+    """Extent (largest range over DOF) of ``y[:h]`` for every ``h``, shape (n,)."""
+    hi = np.maximum.accumulate(y, axis=0)
+    lo = np.minimum.accumulate(y, axis=0)
+    return np.maximum((hi - lo).max(axis=1), 1e-300)
+
+
+def tau_grid(min_duration: float, max_duration: float, *, step: float = 1.03) -> FloatArray:
+    """Geometric grid of ``tau`` covering pieces of ``min_duration`` .. ``max_duration`` s."""
+    lo = R_LO / max_duration
+    hi = R_HI / min_duration
+    n = int(np.ceil(np.log(hi / lo) / np.log(step))) + 1
+    return lo * step ** np.arange(n)

@@ -1,0 +1,200 @@
+"""Choosing the cuts: the paper's greedy sequential search and a global search.
+
+Both work on the candidate cut points (nodes) and on the piece scores of a
+:class:`~engine.matching.LibraryMatcher`. A piece runs from one node to a later one; the
+node is shared: it is the last sample of one piece and the first of the next.
+
+Objective of the global search
+------------------------------
+Dynamic programming over the nodes maximises, over all partitions of the recording::
+
+    sum over pieces of   duration_s * score - PENALTY
+
+``duration_s * score`` is the piece's log-likelihood per DOF in units of 1 / 100 Hz
+samples ... made independent of the sample rate by measuring length in seconds; the
+penalty per piece stops over-segmentation (every extra piece buys a fresh ``tau``,
+goal and start). A piece may also be *new*: it is then worth ``duration_s * NEW_SCORE -
+NEW_PENALTY``, a fixed per-second level that a library primitive must beat. New pieces
+are learned one at a time and the search is repeated (see :mod:`engine.segmentation`).
+
+Greedy search
+-------------
+From the current start, every candidate end in the window is scored by its best
+primitive; the end chosen is the one with the largest ``duration_s * (score -
+BASELINE)``: the longest piece that stays well explained. (The paper's rule, the largest
+per-sample score, prefers short pieces once ``tau`` and ``g`` are free.) If the best
+score is below the threshold, the piece is new (Step 3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.matching import LibraryMatcher
+
+FloatArray = NDArray[np.float64]
+
+NEW = -1
+PENALTY = 1.0
+NEW_SCORE = 0.3
+NEW_PENALTY = 3.0
+BASELINE = 0.3
+#: Samples a cut may move from its candidate point when cuts are refined, in seconds.
+REFINE_RADIUS = 0.15
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A chosen piece ``y[start : end + 1]`` and its best explanation.
+
+    ``primitive`` indexes ``matcher.primitives``, or is :data:`NEW`.
+    """
+
+    start: int
+    end: int
+    primitive: int
+    score: float
+    tau: float
+    theta: FloatArray
+
+
+@dataclass(frozen=True)
+class SearchParams:
+    """Window and objective of a search (lengths in samples, values in score-seconds)."""
+
+    min_len: int
+    max_len: int
+    dt: float
+    penalty: float = PENALTY
+    new_score: float = NEW_SCORE
+    new_penalty: float = NEW_PENALTY
+    baseline: float = BASELINE
+    threshold: float = NEW_SCORE
+
+
+def _edges(nodes: NDArray[np.int64], i: int, p: SearchParams) -> NDArray[np.int64]:
+    span = nodes[i + 1 :] - nodes[i]
+    ok = (span >= p.min_len - 1) & (span <= p.max_len - 1)
+    return np.nonzero(ok)[0] + i + 1
+
+
+def global_search(
+    matcher: LibraryMatcher, nodes: NDArray[np.int64], params: SearchParams, *, allow_new: bool
+) -> list[Piece]:
+    """Best partition of the recording by dynamic programming over ``nodes``.
+
+    ``nodes`` are sorted sample indices that start with 0 and end with the last sample.
+    """
+    k = nodes.shape[0]
+    best = np.full(k, -np.inf)
+    best[0] = 0.0
+    back: list[Piece | None] = [None] * k
+    back_node = np.full(k, -1)
+    n_dof = matcher.y.shape[1]
+    for i in range(k - 1):
+        if not np.isfinite(best[i]):
+            continue
+        js = _edges(nodes, i, params)
+        if js.shape[0] == 0:
+            continue
+        pm = matcher.match(int(nodes[i]), nodes[js])
+        m, sc = pm.best()
+        dur = (nodes[js] - nodes[i]) * params.dt
+        val = dur * sc - params.penalty
+        if allow_new:
+            new_val = dur * params.new_score - params.new_penalty
+            is_new = new_val > val
+            val = np.where(is_new, new_val, val)
+        else:
+            is_new = np.zeros(js.shape[0], dtype=bool)
+        cand = best[i] + val
+        for e, j in enumerate(js):
+            if cand[e] > best[j]:
+                best[j] = cand[e]
+                back_node[j] = i
+                if is_new[e]:
+                    back[j] = Piece(int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0,
+                                    np.zeros((n_dof, 3)))
+                else:
+                    back[j] = Piece(int(nodes[i]), int(nodes[j]), int(m[e]), float(sc[e]),
+                                    float(pm.tau[m[e], e]), pm.theta[m[e], e])
+    last = k - 1
+    if not np.isfinite(best[last]):
+        reachable = np.nonzero(np.isfinite(best))[0]
+        last = int(reachable[-1])
+    pieces: list[Piece] = []
+    j = last
+    while j > 0:
+        piece = back[j]
+        if piece is None:
+            break
+        pieces.append(piece)
+        j = int(back_node[j])
+    pieces.reverse()
+    return pieces
+
+
+def greedy_step(
+    matcher: LibraryMatcher, start: int, ends: NDArray[np.int64], params: SearchParams
+) -> tuple[Piece | None, Piece]:
+    """One step of the sequential search from ``start``.
+
+    Returns
+    -------
+    match : Piece or None
+        The chosen piece if its score reaches the threshold, else None (Step 3).
+    best : Piece
+        The best-ranked piece whatever its score.
+    """
+    pm = matcher.match(start, ends)
+    m, sc = pm.best()
+    dur = (ends - start) * params.dt
+    k = int(np.argmax(dur * (sc - params.baseline)))
+    piece = Piece(start, int(ends[k]), int(m[k]), float(sc[k]), float(pm.tau[m[k], k]),
+                  pm.theta[m[k], k])
+    return (piece if sc[k] >= params.threshold else None), piece
+
+
+def refine_cuts(
+    matcher: LibraryMatcher, pieces: list[Piece], params: SearchParams
+) -> list[Piece]:
+    """Move each cut between two library pieces off the candidate grid, if that pays.
+
+    A cut may move by up to :data:`REFINE_RADIUS` seconds; its new place maximises the
+    sum of the two adjacent pieces' values with their primitives kept.
+    """
+    out = list(pieces)
+    radius = int(round(REFINE_RADIUS / params.dt))
+    for i in range(len(out) - 1):
+        left, right = out[i], out[i + 1]
+        if left.primitive == NEW or right.primitive == NEW:
+            continue
+        lo = max(left.start + params.min_len - 1, left.end - radius,
+                 right.end - params.max_len + 1)
+        hi = min(right.end - params.min_len + 1, left.end + radius,
+                 left.start + params.max_len - 1)
+        if hi <= lo:
+            continue
+        cuts = np.arange(lo, hi + 1)
+        lm = matcher.match_one(left.primitive, left.start, cuts)
+        lval = (cuts - left.start) * params.dt * lm.score
+        rval = np.full(cuts.shape[0], -np.inf)
+        rfits = []
+        for c_i, c in enumerate(cuts):
+            rm = matcher.match_one(right.primitive, int(c), np.array([right.end]))
+            rval[c_i] = (right.end - c) * params.dt * rm.score[0]
+            rfits.append(rm)
+        total = lval + rval
+        b = int(np.argmax(total))
+        if not np.isfinite(total[b]):
+            continue
+        c = int(cuts[b])
+        rm = rfits[b]
+        out[i] = Piece(left.start, c, left.primitive, float(lm.score[b]), float(lm.tau[b]),
+                       lm.theta[b])
+        out[i + 1] = Piece(c, right.end, right.primitive, float(rm.score[0]), float(rm.tau[0]),
+                           rm.theta[0])
+    return out

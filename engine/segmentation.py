@@ -1,0 +1,215 @@
+"""``segment``: the whole method of the paper on one recording.
+
+Step 1 finds candidate cuts (:mod:`engine.candidates`), Step 2 scores pieces against the
+library (:mod:`engine.matching`), the search (:mod:`engine.search`) picks the cuts, and
+Step 3 learns pieces that match nothing (:mod:`engine.completion`), after which the
+search continues with the grown library, so later occurrences of the new movement are
+recognised as the learned primitive.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.candidates import candidate_points
+from engine.completion import learn_primitive, piece_evidence
+from engine.dtw import dtw_segment
+from engine.errors import InvalidTrajectoryError, LibraryMismatchError
+from engine.matching import LibraryMatcher
+from engine.primitive import Primitive
+from engine.result import Segment, SegmentationResult, SegmentOptions
+from engine.scoring import length_scale
+from engine.search import NEW, Piece, SearchParams, global_search, greedy_step, refine_cuts
+
+FloatArray = NDArray[np.float64]
+Progress = Callable[[float], None]
+
+#: Most primitives one run may learn.
+MAX_LEARNED = 20
+
+
+def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
+    """Check shape, finiteness and length of a recording; return it as float64."""
+    y = np.asarray(y, dtype=float)
+    if y.ndim == 1:
+        y = y[:, None]
+    if y.ndim != 2 or y.shape[1] < 1:
+        raise InvalidTrajectoryError(f"positions must have shape (n_samples, n_dof), got {y.shape}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise InvalidTrajectoryError(f"dt must be a positive number of seconds, got {dt}")
+    if not np.all(np.isfinite(y)):
+        bad = int(np.argwhere(~np.isfinite(y))[0, 0])
+        raise InvalidTrajectoryError(f"positions contain NaN or infinity (first at sample {bad})")
+    min_len = int(np.ceil(options.min_duration / dt)) + 1
+    if y.shape[0] < min_len:
+        raise InvalidTrajectoryError(
+            f"recording has {y.shape[0]} samples ({(y.shape[0] - 1) * dt:.3f} s); the shortest "
+            f"segment is {options.min_duration} s"
+        )
+    return y
+
+
+def segment(
+    positions: FloatArray,
+    dt: float,
+    library: Sequence[Primitive],
+    options: SegmentOptions | None = None,
+    *,
+    progress: Progress | None = None,
+) -> SegmentationResult:
+    """Segment a recording into primitives of ``library`` and new ones.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_samples, n_dof)
+        Uniformly sampled positions in any length unit.
+    dt : float
+        Sample period in seconds.
+    library : sequence of Primitive
+        Primitives with ``n_dof`` degrees of freedom; may be empty if ``options.learn``.
+    options : SegmentOptions, optional
+    progress : callable, optional
+        Called with the fraction done, in [0, 1].
+
+    Returns
+    -------
+    SegmentationResult
+    """
+    options = options or SegmentOptions()
+    y = validate_recording(positions, dt, options)
+    for p in library:
+        if p.n_dof != y.shape[1]:
+            raise LibraryMismatchError(
+                f"primitive {p.name!r} has {p.n_dof} DOF, the recording has {y.shape[1]}"
+            )
+    if not library and not (options.learn and options.method == "dmp"):
+        raise LibraryMismatchError("the library is empty and learning is off")
+    cands = candidate_points(y, dt)
+    n = y.shape[0]
+    nodes = np.unique(np.concatenate([[0], cands, [n - 1]])).astype(np.int64)
+    params = SearchParams(
+        min_len=int(np.ceil(options.min_duration / dt)) + 1,
+        max_len=int(np.floor(options.max_duration / dt)) + 1,
+        dt=dt,
+        **({} if options.threshold is None else {"threshold": options.threshold}),
+    )
+    if options.method == "dtw":
+        pieces_dtw = dtw_segment(y, dt, list(library), nodes, params.min_len, params.max_len)
+        segs = tuple(
+            _segment_of(p.start, p.end, n, dt, library[p.primitive], False, p.score, 0.0,
+                        np.zeros((y.shape[1], 3)), last=i == len(pieces_dtw) - 1)
+            for i, p in enumerate(pieces_dtw)
+        )
+        if progress:
+            progress(1.0)
+        return SegmentationResult(segs, (), cands, np.full(cands.shape[0], np.nan), n, dt)
+
+    matcher = LibraryMatcher(
+        y, dt, length_scale(y, dt),
+        min_duration=options.min_duration, max_duration=options.max_duration,
+    )
+    matcher.extend(library)
+    n_lib = len(library)
+    noise = _borrowed_noise(library)
+    learned: list[Primitive] = []
+
+    def learn(piece: Piece) -> int:
+        key = f"new-{len(learned) + 1}"
+        prim = learn_primitive(y[piece.start : piece.end + 1], dt, name=key, key=key,
+                               noise=noise, n_basis=options.n_basis)
+        learned.append(prim)
+        matcher.add(prim)
+        return len(matcher.primitives) - 1
+
+    if options.search == "global":
+        pieces = _global(matcher, nodes, params, options, learn, progress)
+    else:
+        pieces = _greedy(matcher, nodes, params, options, learn, progress, n)
+    if options.refine:
+        pieces = refine_cuts(matcher, pieces, params)
+    segs = []
+    for i, p in enumerate(pieces):
+        prim = matcher.primitives[p.primitive]
+        segs.append(_segment_of(p.start, p.end, n, dt, prim, p.primitive >= n_lib, p.score,
+                                p.tau, p.theta, last=i == len(pieces) - 1))
+    scores = _candidate_scores(matcher, cands, pieces, params)
+    if progress:
+        progress(1.0)
+    used = {p.primitive for p in pieces}
+    kept = tuple(pr for j, pr in enumerate(learned) if n_lib + j in used)
+    return SegmentationResult(tuple(segs), kept, cands, scores, n, dt)
+
+
+def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
+    for _ in range(MAX_LEARNED + 1):
+        pieces = global_search(matcher, nodes, params, allow_new=options.learn)
+        new = [p for p in pieces if p.primitive == NEW]
+        if not new:
+            return pieces
+        if len(matcher.primitives) >= MAX_LEARNED + 1000:
+            break
+        learn(new[0])
+        if progress:
+            progress(0.5)
+    return global_search(matcher, nodes, params, allow_new=False)
+
+
+def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
+    pieces: list[Piece] = []
+    start = 0
+    while True:
+        span = nodes - start
+        ends = nodes[(span >= params.min_len - 1) & (span <= params.max_len - 1)]
+        if ends.shape[0] == 0:
+            break
+        match, best = greedy_step(matcher, start, ends, params) if matcher.primitives else (
+            None, None)
+        if match is None and options.learn:
+            ev = np.array([piece_evidence(matcher.y[start : e + 1], params.dt,
+                                          n_basis=options.n_basis) for e in ends])
+            end = int(ends[int(np.argmax(ev))])
+            idx = learn(Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
+            fit = matcher.match_one(idx, start, np.array([end]))
+            match = Piece(start, end, idx, float(fit.score[0]), float(fit.tau[0]), fit.theta[0])
+        elif match is None:
+            match = best
+        pieces.append(match)
+        start = match.end
+        if progress:
+            progress(min(0.99, start / n))
+    return pieces
+
+
+def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
+    if not library:
+        return None
+    return np.median(np.stack([p.noise for p in library]), axis=0)
+
+
+def _segment_of(start, end, n, dt, prim, learned, score, tau, theta, *, last) -> Segment:
+    stop = n if last else end
+    return Segment(
+        start=int(start), end=int(stop), t_start=start * dt, t_end=stop * dt,
+        primitive_key=prim.key or prim.name, primitive_name=prim.name, learned=bool(learned),
+        score=float(score), tau=float(tau), goal=tuple(float(v) for v in theta[:, 0]),
+        p0=tuple(float(v) for v in theta[:, 1]),
+    )
+
+
+def _candidate_scores(matcher, cands, pieces, params) -> FloatArray:
+    """Best score of a piece from the start of the containing segment to each candidate."""
+    out = np.full(cands.shape[0], np.nan)
+    if not matcher.primitives:
+        return out
+    for p in pieces:
+        inside = np.nonzero((cands > p.start) & (cands <= p.end + params.max_len))[0]
+        span = cands[inside] - p.start
+        ok = inside[(span >= params.min_len - 1) & (span <= params.max_len - 1)]
+        ok = ok[np.isnan(out[ok])]
+        if ok.shape[0]:
+            _, sc = matcher.match(p.start, cands[ok]).best()
+            out[ok] = sc
+    return out
