@@ -97,10 +97,6 @@ def _sym(a: FloatArray) -> FloatArray:
     return 0.5 * (a + np.swapaxes(a, -1, -2))
 
 
-def _mv(a: FloatArray, x: FloatArray) -> FloatArray:
-    return np.einsum("...ij,...j->...i", a, x)
-
-
 def _tr(a: FloatArray) -> FloatArray:
     return np.swapaxes(a, -1, -2)
 
@@ -156,40 +152,56 @@ def kalman_filter(
         () if inputs is None else inputs.shape[1:-1],
     )
     n, m = F.shape[-1], H.shape[-2]
+    F = np.broadcast_to(F, (*batch, n, n))
+    Ft = _tr(F)
+    H = np.broadcast_to(H, (*batch, m, n))
+    Ht = _tr(H)
+    Q = np.broadcast_to(Q, (*batch, n, n))
+    R = np.broadcast_to(R, (*batch, m, m))
+    y = np.broadcast_to(y, (T, *batch, m))
+    seen_all = np.all(np.isfinite(y), axis=-1)  # (T, ...)
+    y = np.where(seen_all[..., None], y, 0.0)
+    mean = np.broadcast_to(mean, (*batch, n))
+    cov = np.broadcast_to(cov, (*batch, n, n))
     means = np.empty((T, *batch, n))
     covs = np.empty((T, *batch, n, n))
     pmeans = np.empty((T, *batch, n))
     pcovs = np.empty((T, *batch, n, n))
     ll = np.zeros(batch)
-    Ht = _tr(H)
-    eye_m = np.eye(m)
+    eye_n = np.eye(n)
     for t in range(T):
         if t > 0:
-            mean = _mv(F, mean)
+            mean = (F @ mean[..., None])[..., 0]
             if inputs is not None:
                 mean = mean + inputs[t - 1]
-            cov = _sym(F @ cov @ _tr(F) + Q)
-        mean = np.broadcast_to(mean, (*batch, n))
-        cov = np.broadcast_to(cov, (*batch, n, n))
+            cov = _sym(F @ cov @ Ft + Q)
         pmeans[t], pcovs[t] = mean, cov
-        yt = np.broadcast_to(y[t], (*batch, m))
-        seen = np.all(np.isfinite(yt), axis=-1)
+        seen = seen_all[t]
         if np.any(seen):
-            innov = np.where(seen[..., None], yt - _mv(H, mean), 0.0)
-            S = _sym(H @ cov @ Ht + R)
-            S = np.where(seen[..., None, None], S, eye_m)
-            L = np.linalg.cholesky(S)
-            Sinv = np.linalg.inv(S)
-            K = cov @ Ht @ Sinv
-            quad = np.einsum("...i,...ij,...j->...", innov, Sinv, innov)
-            logdet = 2.0 * np.sum(np.log(np.diagonal(L, axis1=-2, axis2=-1)), axis=-1)
+            innov = y[t] - (H @ mean[..., None])[..., 0]
+            PHt = cov @ Ht
+            S = _sym(H @ PHt + R)
+            if m == 1:  # scalar innovation: no factorisation needed
+                s = S[..., 0, 0]
+                K = PHt / s[..., None, None]
+                quad = innov[..., 0] ** 2 / s
+                logdet = np.log(s)
+            else:
+                S = np.where(seen[..., None, None], S, np.eye(m))
+                Sinv = np.linalg.inv(S)
+                K = PHt @ Sinv
+                quad = np.einsum("...i,...ij,...j->...", innov, Sinv, innov)
+                logdet = np.linalg.slogdet(S)[1]
             ll = ll + np.where(seen, -0.5 * (quad + logdet + m * _LOG_2PI), 0.0)
-            new_mean = mean + _mv(K, innov)
-            IKH = np.eye(n) - K @ H
+            new_mean = mean + (K @ innov[..., None])[..., 0]
+            IKH = eye_n - K @ H
             # Joseph form: stays symmetric positive semi-definite.
             new_cov = _sym(IKH @ cov @ _tr(IKH) + K @ R @ _tr(K))
-            mean = np.where(seen[..., None], new_mean, mean)
-            cov = np.where(seen[..., None, None], new_cov, cov)
+            if np.all(seen):
+                mean, cov = new_mean, new_cov
+            else:
+                mean = np.where(seen[..., None], new_mean, mean)
+                cov = np.where(seen[..., None, None], new_cov, cov)
         means[t], covs[t] = mean, cov
     return FilterResult(means, covs, pmeans, pcovs, ll)
 
@@ -212,14 +224,18 @@ def rts_smoother(model: LinearGaussianModel, filtered: FilterResult) -> Smoother
     T = filtered.means.shape[0]
     means = filtered.means.copy()
     covs = filtered.covs.copy()
-    cross = np.empty((max(T - 1, 0), *covs.shape[1:]))
+    if T < 2:
+        return SmootherResult(means, covs, np.empty((0, *covs.shape[1:])))
+    # Gains J_t = P_t F^T P_{t+1|t}^{-1} for all t at once (they need only the filter).
+    pc = filtered.predicted_covs[1:]
+    gains = _tr(np.linalg.solve(pc, F @ filtered.covs[:-1]))  # (T-1, ..., n, n)
+    gains_t = _tr(gains)
     for t in range(T - 2, -1, -1):
-        pc = filtered.predicted_covs[t + 1]
-        # J = P_t F^T P_{t+1|t}^{-1}, via a solve on the symmetric predicted covariance.
-        J = _tr(np.linalg.solve(pc, F @ filtered.covs[t]))
-        means[t] = filtered.means[t] + _mv(J, means[t + 1] - filtered.predicted_means[t + 1])
-        covs[t] = _sym(filtered.covs[t] + J @ (covs[t + 1] - pc) @ _tr(J))
-        cross[t] = covs[t + 1] @ _tr(J)
+        J = gains[t]
+        diff = means[t + 1] - filtered.predicted_means[t + 1]
+        means[t] = filtered.means[t] + (J @ diff[..., None])[..., 0]
+        covs[t] = _sym(filtered.covs[t] + J @ (covs[t + 1] - pc[t]) @ gains_t[t])
+    cross = covs[1:] @ gains_t
     return SmootherResult(means, covs, cross)
 
 
