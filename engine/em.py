@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.errors import InvalidTrajectoryError
-from engine.kalman import SmootherResult, kalman_filter, rts_smoother
+from engine.kalman import LinearGaussianModel, SmootherResult, kalman_filter, rts_smoother
 from engine.lds import a2_matrix, b_vector, dmp_model, input_coefficients
 from engine.primitive import Primitive
 
@@ -150,7 +150,8 @@ class _Moments:
     p_var: FloatArray  # (T, D) Var[p_t]
 
 
-def _model(prob: _Problem, par: _Params):
+def _model(prob: _Problem, par: _Params) -> tuple[LinearGaussianModel, FloatArray]:
+    """The LDS at ``par``: prior ``s_0 ~ N((v0 / tau, p0), diag(var_z, R))``."""
     tau = par.tau
     d = prob.y.shape[1]
     z0_var = (VELOCITY_PRIOR * prob.extent) ** 2 + 3.25 * par.r / (tau * prob.dt) ** 2
@@ -506,7 +507,18 @@ def _extent(y: FloatArray) -> float:
     return e if e > 0 else 1.0
 
 
-def _setup(primitive, y, dt, tau0, g0, q0, r0, v0, q_form) -> tuple[_Problem, _Params]:
+def _setup(
+    primitive: Primitive,
+    y: FloatArray,
+    dt: float,
+    tau0: float | None,
+    g0: FloatArray | None,
+    q0: FloatArray | None,
+    r0: FloatArray | None,
+    v0: FloatArray | None,
+    q_form: str,
+) -> tuple[_Problem, _Params]:
+    """Validate the arguments and build the problem and the starting parameters."""
     y = np.asarray(y, dtype=float)
     d = primitive.n_dof
     if y.ndim != 2 or y.shape[1] != d:
@@ -544,8 +556,8 @@ def _setup(primitive, y, dt, tau0, g0, q0, r0, v0, q_form) -> tuple[_Problem, _P
     if np.any(r <= 0) or np.any(np.linalg.eigvalsh(q) <= 0):
         raise InvalidTrajectoryError("q0 must be positive definite and r0 positive")
     if v0 is None:
-        head = np.nan_to_num(y[:3], nan=0.0) if np.all(np.isfinite(y[:3])) else None
-        vel = np.zeros(d) if head is None else (-3 * head[0] + 4 * head[1] - head[2]) / (2 * dt)
+        vel = (-3.0 * y[0] + 4.0 * y[1] - y[2]) / (2.0 * dt)
+        vel = np.where(np.isfinite(vel), vel, 0.0)
     else:
         vel = np.asarray(v0, dtype=float).reshape(-1)
     prob = _Problem(primitive, y, float(dt), y[0].copy(), vel, ext, q_form)
