@@ -2,6 +2,12 @@
 
 Training the ten drawing primitives and segmenting a sequence take seconds, so both are
 done once per session; tests must not mutate what these fixtures return.
+
+Import engine names from their modules (``engine.training``, ``engine.segmentation``),
+not from ``engine``: with ``tests/engine/__init__.py`` and no ``tests/__init__.py``,
+pytest's default import mode imports this directory as the package ``engine``, which
+shadows the real package's ``__init__`` (its submodules still resolve through the
+editable install). ``test_exported_members.py`` checks the real package in a subprocess.
 """
 
 from __future__ import annotations
@@ -11,7 +17,10 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-import engine
+from engine.primitive import Primitive
+from engine.result import SegmentationResult
+from engine.segmentation import segment
+from engine.training import train_primitive
 from fixtures import drawing
 from fixtures.sequences import LabelledSequence, make_sequence
 
@@ -20,10 +29,10 @@ SEQUENCE_SEEDS = (0, 1, 2)
 
 
 @pytest.fixture(scope="session")
-def drawing_library() -> list[engine.Primitive]:
+def drawing_library() -> list[Primitive]:
     """The ten drawing primitives, each trained on ten demonstrations (seed 0)."""
     demos, dt = drawing.library_demonstrations(0)
-    return [engine.train_primitive(v, dt, name=k) for k, v in demos.items()]
+    return [train_primitive(v, dt, name=k) for k, v in demos.items()]
 
 
 @pytest.fixture(scope="session")
@@ -60,9 +69,9 @@ def paper_sequence(held_out_instances) -> Callable[..., LabelledSequence]:
 
 
 @pytest.fixture(scope="session")
-def global_results(drawing_library, paper_sequence) -> dict[int, engine.SegmentationResult]:
+def global_results(drawing_library, paper_sequence) -> dict[int, SegmentationResult]:
     """Global-search segmentations (default options) of the sequences of SEQUENCE_SEEDS."""
     return {
-        seed: engine.segment(paper_sequence(seed).positions, drawing.DT, drawing_library)
+        seed: segment(paper_sequence(seed).positions, drawing.DT, drawing_library)
         for seed in SEQUENCE_SEEDS
     }
