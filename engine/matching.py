@@ -33,6 +33,8 @@ class PieceMatches:
     score : ndarray, shape (n_primitives, n_ends)
     tau : ndarray, shape (n_primitives, n_ends)
     theta : ndarray, shape (n_primitives, n_ends, n_dof, 3)
+    misfit : ndarray, shape (n_primitives, n_ends)
+        Reduced chi-square of each fit (see :class:`engine.scoring.PieceFits`).
     """
 
     start: int
@@ -40,6 +42,7 @@ class PieceMatches:
     score: FloatArray
     tau: FloatArray
     theta: FloatArray
+    misfit: FloatArray
 
     def best(self) -> tuple[NDArray[np.int64], FloatArray]:
         """Index of the best primitive per end and its score."""
@@ -57,6 +60,7 @@ class FitsView:
     score: FloatArray
     tau: FloatArray
     theta: FloatArray
+    misfit: FloatArray
 
 
 class LibraryMatcher:
@@ -84,51 +88,55 @@ class LibraryMatcher:
         self._cache: dict[tuple[int, tuple[int, ...]], PieceMatches] = {}
 
     def add(self, primitive: Primitive) -> None:
-        """Add a primitive (its responses are computed once, here)."""
+        """Add a primitive (its responses are computed once, here).
+
+        Cached matches stay valid: only the new primitive's rows are computed later.
+        """
         self.primitives.append(primitive)
         self._banks.append(response_bank(primitive, self.taus, self.max_len, self.dt))
-        self._cache.clear()
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
+        """Add several primitives."""
         for p in primitives:
             self.add(p)
 
-    def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
-        """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
-        ends = np.asarray(ends, dtype=np.int64)
-        lengths = ends - start + 1
+    def _fit(self, index: int, start: int, lengths: NDArray[np.int64]) -> FitsView:
         prim = self.primitives[index]
         fits = fit_piece_ends(
             self._banks[index], self.y[start : start + int(lengths.max())], lengths,
             self.scale, noise=prim.noise if self.learned_noise else None,
             anchored=~prim.scaled, anchor=prim.delta_g, start_velocity=self.velocity[start],
         )
-        return FitsView(fits.score, fits.tau, fits.theta)
+        return FitsView(fits.score, fits.tau, fits.theta, fits.misfit)
+
+    def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
+        """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
+        ends = np.asarray(ends, dtype=np.int64)
+        return self._fit(index, start, ends - start + 1)
 
     def match(self, start: int, ends: NDArray[np.int64]) -> PieceMatches:
         """Fit every primitive to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
         ends = np.asarray(ends, dtype=np.int64)
         key = (start, tuple(ends.tolist()))
-        hit = self._cache.get(key)
-        if hit is not None:
-            return hit
-        lengths = ends - start + 1
-        n_dof = self.y.shape[1]
         n_p = len(self._banks)
-        score = np.full((n_p, ends.shape[0]), -np.inf)
-        tau = np.zeros((n_p, ends.shape[0]))
-        theta = np.zeros((n_p, ends.shape[0], n_dof, 3))
-        if ends.shape[0]:
-            seg = self.y[start : start + int(lengths.max())]
-            for i, bank in enumerate(self._banks):
-                noise = self.primitives[i].noise if self.learned_noise else None
-                prim = self.primitives[i]
-                fits = fit_piece_ends(
-                    bank, seg, lengths, self.scale, noise=noise,
-                    anchored=~prim.scaled, anchor=prim.delta_g,
-                    start_velocity=self.velocity[start],
-                )
-                score[i], tau[i], theta[i] = fits.score, fits.tau, fits.theta
-        out = PieceMatches(start, ends, score, tau, theta)
+        hit = self._cache.get(key)
+        if hit is not None and hit.score.shape[0] == n_p:
+            return hit
+        done = 0 if hit is None else hit.score.shape[0]
+        n_e = ends.shape[0]
+        n_dof = self.y.shape[1]
+        score = np.full((n_p, n_e), -np.inf)
+        tau = np.zeros((n_p, n_e))
+        theta = np.zeros((n_p, n_e, n_dof, 3))
+        misfit = np.full((n_p, n_e), np.inf)
+        if hit is not None:
+            score[:done], tau[:done], theta[:done], misfit[:done] = (
+                hit.score, hit.tau, hit.theta, hit.misfit)
+        if n_e:
+            lengths = ends - start + 1
+            for i in range(done, n_p):
+                f = self._fit(i, start, lengths)
+                score[i], tau[i], theta[i], misfit[i] = f.score, f.tau, f.theta, f.misfit
+        out = PieceMatches(start, ends, score, tau, theta, misfit)
         self._cache[key] = out
         return out

@@ -110,6 +110,10 @@ class Primitive:
             raise InvalidPrimitiveError(f"template_dt must be positive, got {self.template_dt}")
         if np.any(self.noise <= 0):
             raise InvalidPrimitiveError(f"noise must be positive, got {self.noise.tolist()}")
+        for gain in ("alpha_z", "beta_z", "alpha_x"):
+            value = getattr(self, gain)
+            if not (np.isfinite(value) and value > 0):
+                raise InvalidPrimitiveError(f"{gain} must be a positive number, got {value}")
         if self.origin not in ("demonstrations", "learned", "imported"):
             raise InvalidPrimitiveError(
                 f"origin must be 'demonstrations', 'learned' or 'imported', got {self.origin!r}"

@@ -68,12 +68,17 @@ class PieceFits:
         Fitted time scale in 1/s.
     theta : ndarray, shape (n_ends, n_dof, 3)
         Fitted ``(g, p0, v0)`` per DOF.
+    misfit : ndarray, shape (n_ends,)
+        Mean over DOF of the squared residual per sample divided by the expected noise
+        variance (a reduced chi-square: about 1 for an instance of the primitive);
+        NaN when the maximum-likelihood noise is used.
     """
 
     lengths: NDArray[np.int64]
     score: FloatArray
     tau: FloatArray
     theta: FloatArray
+    misfit: FloatArray
 
 
 def length_scale(y: FloatArray, dt: float, lag: float = 1.0) -> float:
@@ -131,8 +136,12 @@ def fit_piece_ends(
     n_ends = lengths.shape[0]
     n_dof = y.shape[1]
     if n_ends == 0:
-        return PieceFits(lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)))
+        return PieceFits(lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)), np.empty(0))
     L = int(lengths.max())
+    # Work relative to the first sample: G + P = 1, so shifting y shifts g and p0 only,
+    # and the small ridge below then does not depend on where the piece sits in space.
+    origin = np.asarray(y[0], dtype=float)
+    y = y - origin
     X = bank.design[:, :L]  # (n_tau, L, dof, 3)
     t = y[None, :L, :] - bank.offset[:, :L]  # (n_tau, L, dof)
     idx = lengths - 1
@@ -147,6 +156,7 @@ def fit_piece_ends(
         r = sse / lengths[None, :, None]
         floor = (FLOOR_RATIO * scale) ** 2
         score = -0.5 * (np.log((r + floor) / scale**2) + _LOG_2PIE).mean(axis=-1)
+        misfit = np.full(score.shape, np.nan)
     else:
         noise = np.maximum(noise, NOISE_FLOOR)
         ext = piece_extent(y[:L])[idx]  # (n_ends,)
@@ -159,18 +169,22 @@ def fit_piece_ends(
         syy = syy + q
         theta = np.linalg.solve(sxx, sxy[..., None])[..., 0]
         sse = np.maximum(syy - np.einsum("...i,...i->...", sxy, theta), 0.0)
-        score = -0.5 * (
-            np.log(2 * np.pi * var / scale**2)[None] + sse / (lengths[None, :, None] * var[None])
-        ).mean(axis=-1)
+        chi = sse / (lengths[None, :, None] * var[None])
+        misfit = chi.mean(axis=-1)
+        score = -0.5 * (np.log(2 * np.pi * var / scale**2)[None] + chi).mean(axis=-1)
     admissible = (cover >= r_lo) & (cover <= r_hi)
     score = np.where(admissible, score, -np.inf)
     best = np.argmax(score, axis=0)
     cols = np.arange(n_ends)
+    theta = theta[best, cols]
+    theta[..., 0] += origin
+    theta[..., 1] += origin
     return PieceFits(
         lengths=lengths,
         score=score[best, cols],
         tau=bank.taus[best],
-        theta=theta[best, cols],
+        theta=theta,
+        misfit=misfit[best, cols],
     )
 
 

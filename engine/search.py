@@ -13,17 +13,19 @@ Dynamic programming over the nodes maximises, over all partitions of the recordi
 ``duration_s * score`` is the piece's log-likelihood per DOF in units of 1 / 100 Hz
 samples ... made independent of the sample rate by measuring length in seconds; the
 penalty per piece stops over-segmentation (every extra piece buys a fresh ``tau``,
-goal and start). A piece may also be *new*: it is then worth ``duration_s * NEW_SCORE -
-NEW_PENALTY``, a fixed per-second level that a library primitive must beat. New pieces
-are learned one at a time and the search is repeated (see :mod:`engine.segmentation`).
+goal and start). A piece may also be *new*: it is then worth what its best primitive
+would be worth if that primitive's misfit (reduced chi-square) sat exactly at the
+novelty threshold, minus ``NEW_PENALTY``; so a piece is new when no primitive explains
+it within the noise the primitive showed in training. New pieces are learned one at a
+time and the search is repeated (see :mod:`engine.segmentation`).
 
 Greedy search
 -------------
 From the current start, every candidate end in the window is scored by its best
 primitive; the end chosen is the one with the largest ``duration_s * (score -
 BASELINE)``: the longest piece that stays well explained. (The paper's rule, the largest
-per-sample score, prefers short pieces once ``tau`` and ``g`` are free.) If the best
-score is below the threshold, the piece is new (Step 3).
+per-sample score, prefers short pieces once ``tau`` and ``g`` are free.) If the chosen
+piece's fit ``-misfit / 2`` is below the threshold, it is new (Step 3).
 """
 
 from __future__ import annotations
@@ -39,9 +41,10 @@ FloatArray = NDArray[np.float64]
 
 NEW = -1
 PENALTY = 1.0
-NEW_SCORE = 0.3
-NEW_PENALTY = 3.0
-BASELINE = 0.3
+#: Default novelty threshold on the fit ``-misfit / 2`` (a reduced chi-square of 1.3).
+THRESHOLD = -0.65
+NEW_PENALTY = 1.0
+BASELINE = 0.9
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
 REFINE_RADIUS = 0.15
 
@@ -69,10 +72,9 @@ class SearchParams:
     max_len: int
     dt: float
     penalty: float = PENALTY
-    new_score: float = NEW_SCORE
     new_penalty: float = NEW_PENALTY
     baseline: float = BASELINE
-    threshold: float = NEW_SCORE
+    threshold: float = THRESHOLD
 
 
 def _edges(nodes: NDArray[np.int64], i: int, p: SearchParams) -> NDArray[np.int64]:
@@ -105,7 +107,10 @@ def global_search(
         dur = (nodes[js] - nodes[i]) * params.dt
         val = dur * sc - params.penalty
         if allow_new:
-            new_val = dur * params.new_score - params.new_penalty
+            # same noise level as the best primitive, misfit at the threshold
+            fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
+            new_score = sc - fit + params.threshold
+            new_val = dur * new_score - params.new_penalty
             is_new = new_val > val
             val = np.where(is_new, new_val, val)
         else:
@@ -155,7 +160,8 @@ def greedy_step(
     k = int(np.argmax(dur * (sc - params.baseline)))
     piece = Piece(start, int(ends[k]), int(m[k]), float(sc[k]), float(pm.tau[m[k], k]),
                   pm.theta[m[k], k])
-    return (piece if sc[k] >= params.threshold else None), piece
+    fit = -0.5 * float(pm.misfit[m[k], k])
+    return (piece if fit >= params.threshold else None), piece
 
 
 def refine_cuts(

@@ -149,9 +149,9 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         new = [p for p in pieces if p.primitive == NEW]
         if not new:
             return pieces
-        if len(matcher.primitives) >= MAX_LEARNED + 1000:
-            break
-        learn(new[0])
+        first = new[0]
+        learn(Piece(first.start, _evidence_end(matcher, nodes, first.start, params, options),
+                    NEW, 0.0, 0.0, first.theta))
         if progress:
             progress(0.5)
     return global_search(matcher, nodes, params, allow_new=False)
@@ -168,9 +168,7 @@ def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
         match, best = greedy_step(matcher, start, ends, params) if matcher.primitives else (
             None, None)
         if match is None and options.learn:
-            ev = np.array([piece_evidence(matcher.y[start : e + 1], params.dt,
-                                          n_basis=options.n_basis) for e in ends])
-            end = int(ends[int(np.argmax(ev))])
+            end = _evidence_end(matcher, nodes, start, params, options)
             idx = learn(Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
             fit = matcher.match_one(idx, start, np.array([end]))
             match = Piece(start, end, idx, float(fit.score[0]), float(fit.tau[0]), fit.theta[0])
@@ -181,6 +179,15 @@ def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
         if progress:
             progress(min(0.99, start / n))
     return pieces
+
+
+def _evidence_end(matcher, nodes, start, params, options) -> int:
+    """Step 3's cut: the candidate end with the largest per-sample model evidence."""
+    span = nodes - start
+    ends = nodes[(span >= params.min_len - 1) & (span <= params.max_len - 1)]
+    ev = np.array([piece_evidence(matcher.y[start : e + 1], params.dt, n_basis=options.n_basis)
+                   for e in ends])
+    return int(ends[int(np.argmax(ev))])
 
 
 def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:

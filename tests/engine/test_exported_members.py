@@ -75,13 +75,6 @@ def test_exported_names_come_from_engine_modules(exported):
     assert all(m.startswith("engine.") for m in exported["modules"].values()), exported["modules"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="tests/engine/__init__.py without tests/__init__.py: pytest (rootdir import mode "
-    "'prepend') imports tests/engine as the top-level package 'engine', shadowing the real "
-    "engine/__init__.py for the whole session (tests/service's needs_engine then skips). "
-    "Fix: add an empty tests/__init__.py (or set --import-mode=importlib)",
-)
 def test_engine_seen_by_the_test_session_is_the_real_package():
     """Inside pytest, ``import engine`` gives the real package with its public API."""
     import engine

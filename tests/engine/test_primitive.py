@@ -140,12 +140,6 @@ def test_non_object_document_raises(doc):
         Primitive.from_dict(doc)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="engine/primitive.py Primitive.__post_init__ validates weights, vectors, duration, "
-    "template_dt and noise but not alpha_z, beta_z, alpha_x: NaN or negative gains are "
-    "accepted and make every rollout NaN or divergent",
-)
 @pytest.mark.parametrize(("field", "value"), [("alpha_z", math.nan), ("alpha_x", -4.6)])
 def test_non_finite_or_negative_gains_raise(primitive, field, value):
     """A document with a NaN or negative DMP gain raises InvalidPrimitiveError."""

@@ -271,12 +271,6 @@ def test_small_offset_keeps_tau_and_shifts_goal_and_start(
     np.testing.assert_allclose(b.score, a.score, atol=1e-4)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="engine/scoring.py fit_piece_ends: the ridge sxx + 1e-9*trace(sxx)*I shrinks "
-    "theta=(g, p0, v0) towards the origin, so the score depends on where the piece is: "
-    "10 m away (100x its extent) the score drops by 0.08, 100 m away by 1.4",
-)
 @pytest.mark.parametrize("learned", [False, True])
 def test_constant_offset_leaves_the_score_unchanged(mixed_primitive, bank, noisy_piece, learned):
     """Adding (10, -10) m to a piece leaves its score unchanged (to 1e-6)."""
