@@ -23,6 +23,7 @@ where ``hom_p`` / ``hom_v`` are the free responses to a unit start position / ve
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +59,20 @@ class ResponseBank:
         return int(self.design.shape[1])
 
 
+@lru_cache(maxsize=64)
+def _transitions(
+    taus: tuple[float, ...], dt: float, alpha_z: float, beta_z: float
+) -> tuple[FloatArray, FloatArray]:
+    """ZOH transitions for every tau (shared by all primitives with the same gains)."""
+    phis = np.empty((len(taus), 2, 2))
+    gammas = np.empty((len(taus), 2))
+    for i, tau in enumerate(taus):
+        phis[i], gammas[i] = zoh_transition(tau, dt, alpha_z=alpha_z, beta_z=beta_z)
+    phis.setflags(write=False)
+    gammas.setflags(write=False)
+    return phis, gammas
+
+
 def response_bank(primitive: Primitive, taus: FloatArray, n_steps: int, dt: float) -> ResponseBank:
     """Simulate the unit responses of ``primitive`` for every ``tau`` in ``taus``.
 
@@ -72,12 +87,7 @@ def response_bank(primitive: Primitive, taus: FloatArray, n_steps: int, dt: floa
     """
     taus = np.asarray(taus, dtype=float)
     n_tau, n_dof = taus.shape[0], primitive.n_dof
-    phis = np.empty((n_tau, 2, 2))
-    gammas = np.empty((n_tau, 2))
-    for i, tau in enumerate(taus):
-        phis[i], gammas[i] = zoh_transition(
-            tau, dt, alpha_z=primitive.alpha_z, beta_z=primitive.beta_z
-        )
+    phis, gammas = _transitions(tuple(taus.tolist()), dt, primitive.alpha_z, primitive.beta_z)
     k = np.arange(n_steps)
     x = np.exp(-primitive.alpha_x * taus[:, None] * dt * k[None, :])  # (n_tau, n_steps)
     act = basis_activations(x.reshape(-1), primitive.n_basis, primitive.alpha_x)

@@ -42,7 +42,7 @@ FloatArray = NDArray[np.float64]
 NEW = -1
 PENALTY = 1.0
 #: Default novelty threshold on the fit ``-misfit / 2`` (a reduced chi-square of 1.3).
-THRESHOLD = -0.65
+THRESHOLD = -0.8
 NEW_PENALTY = 1.0
 BASELINE = 0.9
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
