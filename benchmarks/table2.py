@@ -75,6 +75,7 @@ def run_condition(
     seed: int,
     row: Row,
     verbose: bool = False,
+    refine: bool = False,
 ) -> Row:
     for k, seq in enumerate(sequences):
         missing = None
@@ -83,7 +84,8 @@ def run_condition(
             rng = np.random.default_rng([seed, k, 11])
             missing = seq.labels[int(rng.integers(0, len(seq.labels)))]
             lib = [p for p in library if p.name != missing]
-        opts = engine.SegmentOptions(method=method, search=search, learn=incomplete)
+        opts = engine.SegmentOptions(method=method, search=search, learn=incomplete,
+                                     refine=refine)
         t0 = time.perf_counter()
         result = engine.segment(seq.positions, seq.dt, lib, opts)
         row.seconds += time.perf_counter() - t0
@@ -111,6 +113,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
     ap.add_argument("--searches", type=str, default="greedy,global")
     ap.add_argument("--conditions", type=str, default="dtw,complete,incomplete")
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--refine", action="store_true", help="move cuts off the candidate grid")
     args = ap.parse_args(argv)
     demos, dt = drawing.library_demonstrations(args.seed)
     library = [engine.train_primitive(v, dt, name=k) for k, v in demos.items()]
@@ -130,7 +133,7 @@ def main(argv: list[str] | None = None) -> list[Row]:
             row = Row(f"{method.upper()} {cond}", variant, search)
             run_condition(library, seqs, method=method, search=search,
                           incomplete=cond == "incomplete", seed=args.seed, row=row,
-                          verbose=args.verbose)
+                          verbose=args.verbose, refine=args.refine)
             rows.append(row)
             p = PAPER.get((method, cond))
             paper = f"{p[0]}/20 {p[1]}/100 {p[2]}/100" if p else ""
