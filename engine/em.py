@@ -51,26 +51,28 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+# Input validation, starting values and the LDS are in engine.em_problem, the M-step
+# algebra in engine.em_mstep; their constants and the M-step pieces the tests call
+# stay importable from here (``X as X``: explicit re-exports).
+from engine.em_mstep import MIN_SD_RATIO as MIN_SD_RATIO
+from engine.em_mstep import _m_step, _Moments
+from engine.em_mstep import _quadratic as _quadratic
+from engine.em_mstep import _tau_goal_step as _tau_goal_step
+from engine.em_problem import Q_SD_RATIO as Q_SD_RATIO
+from engine.em_problem import R_SD_RATIO as R_SD_RATIO
+from engine.em_problem import VELOCITY_PRIOR as VELOCITY_PRIOR
+from engine.em_problem import _extent, _model, _Params, _Problem, _setup
 from engine.errors import InvalidTrajectoryError
-from engine.kalman import LinearGaussianModel, SmootherResult, kalman_filter, rts_smoother
-from engine.lds import a2_matrix, b_vector, dmp_model, input_coefficients
+from engine.kalman import SmootherResult, kalman_filter, rts_smoother
 from engine.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 
 #: Step halvings tried when a new parameter set lowers the likelihood.
 MAX_HALVINGS = 6
-#: Smallest standard deviation of ``R`` and of each ``Q`` diagonal, relative to the extent.
-MIN_SD_RATIO = 1e-6
-#: Default process-noise sd of ``z`` and ``p`` per step, relative to the piece's extent.
-Q_SD_RATIO = 1e-3
-#: Default observation-noise sd when the primitive's learned noise is smaller.
-R_SD_RATIO = 1e-3
 #: Adaptive over-relaxation: step multiplier growth per accepted step, and its cap.
 OVERRELAX_GROWTH = 1.5
 OVERRELAX_MAX = 30.0
-#: Prior sd of ``z_0 = v_0 / tau`` relative to the extent (velocity in extents/duration).
-VELOCITY_PRIOR = 0.3
 
 
 @dataclass(frozen=True)
@@ -110,69 +112,6 @@ class EMResult:
     converged: bool
 
 
-@dataclass(frozen=True)
-class _Params:
-    tau: float
-    goal: FloatArray  # (D,)
-    q: FloatArray  # (D, 2, 2)
-    r: FloatArray  # (D,)
-
-    def toward(self, other: _Params, a: float) -> _Params:
-        return _Params(
-            tau=self.tau + a * (other.tau - self.tau),
-            goal=self.goal + a * (other.goal - self.goal),
-            q=self.q + a * (other.q - self.q),
-            r=self.r + a * (other.r - self.r),
-        )
-
-
-@dataclass(frozen=True)
-class _Problem:
-    primitive: Primitive
-    y: FloatArray  # (T, D)
-    dt: float
-    start: FloatArray  # (D,)
-    v0: FloatArray  # (D,)
-    extent: float
-    q_form: str
-
-
-@dataclass(frozen=True)
-class _Moments:
-    """Smoothed sufficient statistics; index ``t`` runs over transitions ``1 .. T-1``."""
-
-    m0: FloatArray  # (T-1, D, 2) E[s_{t-1}]
-    m1: FloatArray  # (T-1, D, 2) E[s_t]
-    s00: FloatArray  # (T-1, D, 2, 2) E[s_{t-1} s_{t-1}^T]
-    s11: FloatArray  # (T-1, D, 2, 2) E[s_t s_t^T]
-    s10: FloatArray  # (T-1, D, 2, 2) E[s_t s_{t-1}^T]
-    p_mean: FloatArray  # (T, D) E[p_t]
-    p_var: FloatArray  # (T, D) Var[p_t]
-
-
-def _model(prob: _Problem, par: _Params) -> tuple[LinearGaussianModel, FloatArray]:
-    """The LDS at ``par``: prior ``s_0 ~ N((v0 / tau, p0), diag(var_z, R))``."""
-    tau = par.tau
-    d = prob.y.shape[1]
-    z0_var = (VELOCITY_PRIOR * prob.extent) ** 2 + 3.25 * par.r / (tau * prob.dt) ** 2
-    m0 = np.stack([prob.v0 / tau, prob.start], axis=-1)
-    p0 = np.zeros((d, 2, 2))
-    p0[:, 0, 0] = z0_var
-    p0[:, 1, 1] = par.r
-    return dmp_model(
-        prob.primitive,
-        tau,
-        par.goal,
-        prob.start,
-        prob.dt,
-        prob.y.shape[0],
-        process_cov=par.q,
-        obs_var=par.r,
-        initial_mean=m0,
-        initial_cov=p0,
-    )
-
-
 def _e_step(prob: _Problem, par: _Params) -> tuple[float, _Moments]:
     model, inputs = _model(prob, par)
     filt = kalman_filter(model, prob.y[:, :, None], inputs)
@@ -189,121 +128,6 @@ def _e_step(prob: _Problem, par: _Params) -> tuple[float, _Moments]:
         p_var=P[:, :, 1, 1],
     )
     return float(np.sum(filt.log_likelihood)), mom
-
-
-def _quadratic(prob: _Problem, par: _Params, mom: _Moments) -> tuple[FloatArray, FloatArray]:
-    """``-2 Q(theta) = sum_d theta_d^T G_d theta_d - 2 h_d^T theta_d + const``.
-
-    ``theta_d = (tau, tau g_d)``, phase at ``par.tau``. Returns ``G`` (D, 2, 2), ``h`` (D, 2).
-    """
-    pr = prob.primitive
-    T = prob.y.shape[0]
-    co = input_coefficients(pr, par.tau, prob.start, prob.dt, T)
-    c, k = co.c[:-1], co.k[:-1]  # (T-1, D), the input u_{t-1}
-    A2 = a2_matrix(prob.dt, pr.alpha_z, pr.beta_z)
-    b = b_vector(prob.dt)
-    Qi = np.linalg.inv(par.q)  # (D, 2, 2)
-    QA = Qi @ A2  # (D, 2, 2)
-    AQA = A2.T @ QA  # (D, 2, 2)
-    bQ = np.einsum("i,dij->dj", b, Qi)  # (D, 2)
-    bQb = bQ @ b  # (D,)
-    bQA = np.einsum("i,dij->dj", b, QA)  # (D, 2)
-    s00 = mom.s00.sum(axis=0)
-    s10 = mom.s10.sum(axis=0)
-    dm = mom.m1 - mom.m0
-    G = np.empty((prob.y.shape[1], 2, 2))
-    G[:, 0, 0] = (
-        np.einsum("dij,dij->d", AQA, s00)
-        + 2.0 * np.einsum("dj,dj->d", bQA, np.einsum("td,tdj->dj", k, mom.m0))
-        + bQb * np.sum(k * k, axis=0)
-    )
-    G[:, 0, 1] = np.einsum("dj,dj->d", bQA, np.einsum("td,tdj->dj", c, mom.m0)) + bQb * np.sum(
-        c * k, axis=0
-    )
-    G[:, 1, 0] = G[:, 0, 1]
-    G[:, 1, 1] = bQb * np.sum(c * c, axis=0)
-    h = np.empty((prob.y.shape[1], 2))
-    h[:, 0] = np.einsum("dij,dij->d", QA, s10 - s00) + np.einsum(
-        "dj,dj->d", bQ, np.einsum("td,tdj->dj", k, dm)
-    )
-    h[:, 1] = np.einsum("dj,dj->d", bQ, np.einsum("td,tdj->dj", c, dm))
-    return G, h
-
-
-def _tau_goal_step(
-    G: FloatArray, h: FloatArray, par: _Params, *, fit_tau: bool, fit_goal: bool, joint: bool
-) -> tuple[float, FloatArray]:
-    """Maximise the quadratic over ``(tau, g)`` (jointly, or tau then g)."""
-    tau, goal = par.tau, par.goal
-    if fit_tau and fit_goal and joint:
-        d = G.shape[0]
-        A = np.zeros((d + 1, d + 1))
-        A[0, 0] = G[:, 0, 0].sum()
-        A[0, 1:] = A[1:, 0] = G[:, 0, 1]
-        A[1:, 1:] = np.diag(G[:, 1, 1])
-        rhs = np.concatenate([[h[:, 0].sum()], h[:, 1]])
-        theta = np.linalg.solve(A, rhs)
-        return float(theta[0]), theta[1:] / theta[0]
-    if fit_tau:  # g fixed: tau = Sigma1 / Sigma2
-        num = np.sum(h[:, 0] + goal * h[:, 1])
-        den = np.sum(G[:, 0, 0] + 2.0 * goal * G[:, 0, 1] + goal**2 * G[:, 1, 1])
-        tau = float(num / den)
-    if fit_goal:  # tau fixed: w = tau g
-        goal = (h[:, 1] - G[:, 0, 1] * tau) / (G[:, 1, 1] * tau)
-    return tau, goal
-
-
-def _noise_step(
-    prob: _Problem, par: _Params, mom: _Moments, *, fit_q: bool, fit_r: bool
-) -> tuple[FloatArray, FloatArray]:
-    floor = (MIN_SD_RATIO * prob.extent) ** 2
-    q, r = par.q, par.r
-    if fit_q:
-        model, inputs = _model(prob, par)
-        F = model.transition[0]
-        Fs01 = np.einsum("ij,tdkj->tdik", F, mom.s10)  # F E[s_{t-1} s_t^T]
-        e_rr = (
-            mom.s11
-            - Fs01
-            - np.swapaxes(Fs01, -1, -2)
-            + np.einsum("ij,tdjk,lk->tdil", F, mom.s00, F)
-        )
-        mres = mom.m1 - np.einsum("ij,tdj->tdi", F, mom.m0)
-        e_rr = e_rr - np.einsum("tdi,tdj->tdij", mres, inputs)
-        e_rr = e_rr - np.einsum("tdi,tdj->tdij", inputs, mres)
-        e_rr = e_rr + np.einsum("tdi,tdj->tdij", inputs, inputs)
-        q = e_rr.mean(axis=0)
-        q = 0.5 * (q + np.swapaxes(q, -1, -2))
-        if prob.q_form == "diag":
-            q = np.einsum("dii->di", q)[:, :, None] * np.eye(2)
-        q = q + floor * np.eye(2)
-    if fit_r:
-        seen = np.isfinite(prob.y)
-        res = np.where(seen, (prob.y - mom.p_mean) ** 2 + mom.p_var, 0.0)
-        r = np.maximum(res.sum(axis=0) / np.maximum(seen.sum(axis=0), 1), floor)
-    return q, r
-
-
-def _m_step(
-    prob: _Problem,
-    par: _Params,
-    mom: _Moments,
-    *,
-    joint: bool,
-    fit_tau: bool,
-    fit_goal: bool,
-    fit_q: bool,
-    fit_r: bool,
-) -> _Params:
-    """One ECM step: ``(tau, g)`` at the old noise, then ``Q, R`` at the new ``(tau, g)``."""
-    tau, goal = par.tau, par.goal
-    if fit_tau or fit_goal:
-        G, h = _quadratic(prob, par, mom)
-        tau, goal = _tau_goal_step(G, h, par, fit_tau=fit_tau, fit_goal=fit_goal, joint=joint)
-        if not (np.isfinite(tau) and tau > 0 and np.all(np.isfinite(goal))):
-            tau, goal = par.tau, par.goal
-    q, r = _noise_step(prob, _Params(tau, goal, par.q, par.r), mom, fit_q=fit_q, fit_r=fit_r)
-    return _Params(tau, goal, q, r)
 
 
 def _extrapolate(par: _Params, cand: _Params, eta: float) -> _Params | None:
@@ -499,66 +323,3 @@ def learn_noise(
         )
         acc += res.r / _extent(d) ** 2
     return acc / len(demonstrations)
-
-
-def _extent(y: FloatArray) -> float:
-    ext = np.nanmax(y, axis=0) - np.nanmin(y, axis=0)
-    e = float(np.max(ext))
-    return e if e > 0 else 1.0
-
-
-def _setup(
-    primitive: Primitive,
-    y: FloatArray,
-    dt: float,
-    tau0: float | None,
-    g0: FloatArray | None,
-    q0: FloatArray | None,
-    r0: FloatArray | None,
-    v0: FloatArray | None,
-    q_form: str,
-) -> tuple[_Problem, _Params]:
-    """Validate the arguments and build the problem and the starting parameters."""
-    y = np.asarray(y, dtype=float)
-    d = primitive.n_dof
-    if y.ndim != 2 or y.shape[1] != d:
-        raise InvalidTrajectoryError(f"y must have shape (n, {d}), got {y.shape}")
-    if y.shape[0] < 4:
-        raise InvalidTrajectoryError(f"y has {y.shape[0]} samples, need at least 4")
-    if not np.all(np.isfinite(y[0])):
-        raise InvalidTrajectoryError("the first sample of y must be finite")
-    if np.any(np.isinf(y)):
-        raise InvalidTrajectoryError("y contains infinity")
-    if not (np.isfinite(dt) and dt > 0):
-        raise InvalidTrajectoryError(f"dt must be a positive number of seconds, got {dt}")
-    if q_form not in ("diag", "full"):
-        raise InvalidTrajectoryError(f"q_form must be 'diag' or 'full', got {q_form!r}")
-    n = y.shape[0]
-    ext = _extent(y)
-    tau = 1.0 / ((n - 1) * dt) if tau0 is None else float(tau0)
-    if not (np.isfinite(tau) and tau > 0):
-        raise InvalidTrajectoryError(f"tau0 must be positive (1/s), got {tau0}")
-    if g0 is None:
-        idx = [np.flatnonzero(np.isfinite(y[:, j]))[-1] for j in range(d)]
-        goal = y[idx, np.arange(d)]
-    else:
-        goal = np.asarray(g0, dtype=float).reshape(-1)
-    if q0 is None:
-        q = np.broadcast_to((Q_SD_RATIO * ext) ** 2 * np.eye(2), (d, 2, 2)).copy()
-    else:
-        q = np.broadcast_to(np.asarray(q0, dtype=float), (d, 2, 2)).copy()
-    if r0 is None:
-        r = np.maximum(primitive.noise * ext**2, (R_SD_RATIO * ext) ** 2)
-    else:
-        r = np.broadcast_to(np.asarray(r0, dtype=float).reshape(-1), (d,)).copy()
-    if goal.shape != (d,) or not np.all(np.isfinite(goal)):
-        raise InvalidTrajectoryError(f"g0 must be {d} finite numbers, got {goal.tolist()}")
-    if np.any(r <= 0) or np.any(np.linalg.eigvalsh(q) <= 0):
-        raise InvalidTrajectoryError("q0 must be positive definite and r0 positive")
-    if v0 is None:
-        vel = (-3.0 * y[0] + 4.0 * y[1] - y[2]) / (2.0 * dt)
-        vel = np.where(np.isfinite(vel), vel, 0.0)
-    else:
-        vel = np.asarray(v0, dtype=float).reshape(-1)
-    prob = _Problem(primitive, y, float(dt), y[0].copy(), vel, ext, q_form)
-    return prob, _Params(tau, goal, q, r)
