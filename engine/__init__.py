@@ -10,6 +10,7 @@ new primitives.
 from engine.candidates import candidate_points, cut_profile
 from engine.completion import complete_trajectory, learn_primitive, piece_evidence
 from engine.dtw import dtw_distance
+from engine.em import EMResult, em_fit, learn_noise
 from engine.errors import (
     EngineError,
     InvalidPrimitiveError,
@@ -17,6 +18,13 @@ from engine.errors import (
     LibraryMismatchError,
 )
 from engine.evidence import log_evidence
+from engine.kalman import (
+    FilterResult,
+    LinearGaussianModel,
+    SmootherResult,
+    kalman_filter,
+    rts_smoother,
+)
 from engine.primitive import Primitive
 from engine.reproduction import reproduce_segment, rollout
 from engine.result import Segment, SegmentationResult, SegmentOptions
@@ -24,23 +32,31 @@ from engine.segmentation import segment
 from engine.training import train_primitive
 
 __all__ = [
+    "EMResult",
     "EngineError",
+    "FilterResult",
     "InvalidPrimitiveError",
     "InvalidTrajectoryError",
     "LibraryMismatchError",
+    "LinearGaussianModel",
     "Primitive",
     "Segment",
     "SegmentOptions",
     "SegmentationResult",
+    "SmootherResult",
     "candidate_points",
     "complete_trajectory",
     "cut_profile",
     "dtw_distance",
+    "em_fit",
+    "kalman_filter",
+    "learn_noise",
     "learn_primitive",
     "log_evidence",
     "piece_evidence",
     "reproduce_segment",
     "rollout",
+    "rts_smoother",
     "segment",
     "train_primitive",
 ]
