@@ -5,6 +5,12 @@ dies (killed, out of memory, a segfault in a native library) the executor breaks
 every pending call fails with :class:`BrokenProcessPool`; the pool is then rebuilt once
 per breakage and the call retried once. A call that breaks the pool twice raises
 :class:`WorkerCrashedError`.
+
+Workers run BLAS and OpenMP single-threaded unless the environment says otherwise: the
+engine works on many small matrices, for which OpenBLAS threads only cost time (about 4x
+on two cores). The limits are set with ``os.environ.setdefault`` in this process before
+workers start, as spawned workers inherit the environment and numpy reads it on import;
+an initializer would run too late (the child imports the parent's main module first).
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import multiprocessing
+import os
 import threading
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -21,6 +28,9 @@ from typing import Any, TypeVar
 logger = logging.getLogger(__name__)
 
 T = TypeVar("T")
+
+#: Thread-count variables of OpenMP, OpenBLAS and MKL, set to "1" for workers by default.
+BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class WorkerCrashedError(RuntimeError):
@@ -48,6 +58,10 @@ class WorkerPool:
         self._executor: ProcessPoolExecutor | None = self._new_executor()
 
     def _new_executor(self) -> ProcessPoolExecutor:
+        # Workers are spawned lazily (at submit, and again after a crash), so the limits
+        # stay in this process's environment rather than being set around creation.
+        for var in BLAS_THREAD_VARS:
+            os.environ.setdefault(var, "1")
         return ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context)
 
     def _current(self) -> tuple[ProcessPoolExecutor, int]:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from service.pool import WorkerCrashedError, WorkerPool
+from service.pool import BLAS_THREAD_VARS, WorkerCrashedError, WorkerPool
 
 pytestmark = pytest.mark.anyio
 
@@ -20,6 +20,11 @@ def square(x: int) -> int:
 def pid() -> int:
     """Worker task: the worker's process id."""
     return os.getpid()
+
+
+def thread_env() -> dict[str, str | None]:
+    """Worker task: the BLAS/OpenMP thread-count variables the worker sees."""
+    return {var: os.environ.get(var) for var in BLAS_THREAD_VARS}
 
 
 def crash_once(marker: str) -> str:
@@ -42,6 +47,16 @@ async def test_calls_run_in_another_process() -> None:
     try:
         assert await pool.run(square, 7) == 49
         assert await pool.run(pid) != os.getpid()
+    finally:
+        pool.shutdown()
+
+
+async def test_workers_are_single_threaded_unless_the_environment_says_otherwise() -> None:
+    """Workers see each thread-count variable as "1" unless it was already set."""
+    expected = {var: os.environ.get(var, "1") for var in BLAS_THREAD_VARS}
+    pool = WorkerPool(1)
+    try:
+        assert await pool.run(thread_env) == expected
     finally:
         pool.shutdown()
 
