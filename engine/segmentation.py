@@ -145,6 +145,11 @@ def segment(
 
 
 def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
+    if not matcher.primitives:
+        # Nothing to compare a new piece with yet: the first primitive is the first
+        # piece, cut where the model evidence is largest (Step 3 of the paper).
+        end = _evidence_end(matcher, nodes, 0, params, options)
+        learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
     for _ in range(MAX_LEARNED + 1):
         pieces = global_search(matcher, nodes, params, allow_new=options.learn)
         new = [p for p in pieces if p.primitive == NEW]
