@@ -21,6 +21,8 @@ from service.pool import WorkerPool
 from service.problems import PROBLEM_MEDIA_TYPE
 from service.progress import ProgressHub
 from service.routes import health, libraries, primitives, recordings, segmentations
+from service.routes import plots as plot_routes
+from service.routes.page import install_page
 from service.runner import JobRunner
 from service.schemas import PrimitiveImport
 from service.seed import seed_default_libraries
@@ -94,8 +96,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     secured = [Security(bearer_scheme)]
     app.include_router(health.router)
-    for module in (libraries, primitives, recordings, segmentations):
+    for module in (libraries, primitives, recordings, segmentations, plot_routes):
         app.include_router(module.router, dependencies=secured)
+    install_page(app)
     install_exception_handlers(app)
     app.add_middleware(UploadLimitMiddleware, max_bytes=settings.max_upload_bytes)
     app.add_middleware(ApiKeyMiddleware, keys=settings.api_keys)

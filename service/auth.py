@@ -1,7 +1,9 @@
 """Bearer-key authentication (pure ASGI middleware) when ``DMPSEG_API_KEYS`` is set.
 
-Every path but ``/health`` needs ``Authorization: Bearer <key>``; keys are compared with
-:func:`hmac.compare_digest` and never logged. The check runs before the body is read.
+Every path but ``/health`` and the page (``/`` and ``/static/...``, which must load
+without a key so it can ask for one) needs ``Authorization: Bearer <key>``; keys are
+compared with :func:`hmac.compare_digest` and never logged. The check runs before the
+body is read.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ from service.problems import make_problem
 #: Declares the scheme in OpenAPI; enforcement is :class:`ApiKeyMiddleware`.
 bearer_scheme = HTTPBearer(auto_error=False, description="An API key from DMPSEG_API_KEYS")
 
-OPEN_PATHS = frozenset({"/health"})
+OPEN_PATHS = frozenset({"/health", "/"})
+#: The page's own files: it must load without a key so it can ask for one.
+OPEN_PREFIXES = ("/static/",)
 
 
 def key_is_valid(presented: str, keys: list[str]) -> bool:
@@ -25,6 +29,11 @@ def key_is_valid(presented: str, keys: list[str]) -> bool:
     presented_bytes = presented.encode()
     matches = [hmac.compare_digest(presented_bytes, key.encode()) for key in keys]
     return any(matches)
+
+
+def _is_open(path: str) -> bool:
+    """Whether ``path`` is served without a key (health check, the page and its files)."""
+    return path in OPEN_PATHS or path.startswith(OPEN_PREFIXES)
 
 
 class ApiKeyMiddleware:
@@ -35,7 +44,7 @@ class ApiKeyMiddleware:
         self.keys = list(keys)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or not self.keys or scope["path"] in OPEN_PATHS:
+        if scope["type"] != "http" or not self.keys or _is_open(scope["path"]):
             await self.app(scope, receive, send)
             return
         header = b""
