@@ -68,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     segment.add_argument("--no-learn", action="store_true", help="do not learn new primitives")
     segment.add_argument("--threshold", type=float)
     segment.add_argument("--json", action="store_true", help="print the result as JSON")
+    segment.add_argument(
+        "--plot", type=Path, help="also write the segmentation plot (.png, or .svg by suffix)"
+    )
     _add_reader_arguments(segment)
 
     library = commands.add_parser("library", help="manage libraries").add_subparsers(

@@ -96,6 +96,10 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
         done = store.jobs.succeed(job.id, outcome)
     finally:
         store.close()
+    if getattr(args, "plot", None):
+        from service.plots import write_segmentation_plot
+
+        write_segmentation_plot(args.plot, data, reader, done.result or {}, title=args.file.name)
     if args.json:
         print(
             json.dumps(

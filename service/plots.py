@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -305,3 +306,17 @@ def segmentation_image(
 def primitive_image(parameters: Mapping[str, Any], fmt: ImageFormat, *, title: str = "") -> bytes:
     """A primitive's plot as image bytes."""
     return render(primitive_figure(parameters, title=title).figure, fmt)
+
+
+def write_segmentation_plot(
+    path: Path,
+    data: bytes,
+    reader: Mapping[str, Any],
+    result: Mapping[str, Any],
+    *,
+    title: str = "",
+) -> None:
+    """``dmpseg segment --plot``: write the plot as SVG when ``path`` ends in ``.svg``, else PNG."""
+    fmt: ImageFormat = "svg" if path.suffix.lower() == ".svg" else "png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(segmentation_image(data, reader, result, fmt, title=title))
