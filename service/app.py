@@ -46,7 +46,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     progress = ProgressHub()
     progress.start()
     runner = JobRunner(
-        store, pool, progress, consumers=settings.workers, max_bytes=settings.max_upload_bytes
+        store,
+        pool,
+        progress,
+        consumers=settings.workers,
+        max_bytes=settings.max_upload_bytes,
+        callback_secret=settings.callback_secret,
     )
     app.state.store, app.state.pool, app.state.runner = store, pool, runner
     try:

@@ -3,7 +3,8 @@
 Job ids wait in an :class:`asyncio.Queue`; each consumer marks a job running (recording
 the library version it uses), sends plain data to a worker, and writes the outcome, with
 any learned primitives, in one transaction. Jobs found queued or running at start-up
-(the server stopped before they ended) are queued again.
+(the server stopped before they ended) are queued again. A job that ends with a
+``callback_url`` is POSTed there in the background (:mod:`service.callbacks`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import contextlib
 import logging
 
 from service import tasks
+from service.callbacks import CallbackSender
+from service.job_documents import job_resource
 from service.pool import WorkerCrashedError, WorkerPool
 from service.problems import make_problem
 from service.progress import ProgressHub
@@ -32,8 +35,10 @@ class JobRunner:
         *,
         consumers: int,
         max_bytes: int,
+        callback_secret: str = "",
     ) -> None:
         self._max_bytes = max_bytes
+        self._callbacks = CallbackSender(callback_secret)
         self._store = store
         self._pool = pool
         self._progress = progress
@@ -70,6 +75,7 @@ class JobRunner:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
+        await self._callbacks.stop()
 
     async def _consume(self) -> None:
         while True:
@@ -89,6 +95,17 @@ class JobRunner:
                 )
             finally:
                 self._queue.task_done()
+            await self._notify(job_id)
+
+    async def _notify(self, job_id: str) -> None:
+        """Send a finished job with a ``callback_url`` to it, in the background."""
+        try:
+            job = await asyncio.to_thread(self._store.jobs.get, job_id)
+        except NotFoundError:
+            return
+        if job.callback_url and job.status in ("succeeded", "failed"):
+            body = job_resource(job).model_dump_json().encode()
+            self._callbacks.send(job.callback_url, body, f"segmentation.{job.status}")
 
     async def _run(self, job_id: str) -> None:
         store = self._store

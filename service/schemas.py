@@ -292,6 +292,9 @@ class SegmentationResultPublic(BaseModel):
     learned_primitives: list[int]
     n_samples: int
     sample_rate: float
+    t0_ns: int | None = Field(
+        default=None, description="Time of sample 0 in the recording's clock, in nanoseconds"
+    )
     warnings: list[str]
 
 
@@ -353,6 +356,15 @@ class SegmentationPublic(SegmentationSummary):
 
     error: Problem | None
     result: SegmentationResultPublic | None
+
+
+class RecordingList(BaseModel):
+    """Stored recordings, newest first (``sha256`` finds the one with those bytes)."""
+
+    items: list[RecordingPublic]
+    total: int
+    limit: int
+    offset: int
 
 
 class SegmentationList(BaseModel):

@@ -35,6 +35,9 @@ class Settings(BaseSettings):
     seed_libraries : bool
         On an empty database, create the ``drawing-2d`` and ``kitchen-3d`` libraries from
         the bundled fixtures. ``DMPSEG_SEED_LIBRARIES``.
+    callback_secret : str
+        Key of the HMAC-SHA256 signature of job notifications sent to a ``callback_url``;
+        empty refuses ``callback_url``. ``DMPSEG_CALLBACK_SECRET``.
     """
 
     model_config = SettingsConfigDict(env_prefix="DMPSEG_", extra="ignore")
@@ -44,6 +47,7 @@ class Settings(BaseSettings):
     max_upload_mb: float = Field(default=200.0, gt=0)
     api_keys: Annotated[list[str], NoDecode] = Field(default_factory=list, repr=False)
     seed_libraries: bool = True
+    callback_secret: str = Field(default="", repr=False)
 
     @field_validator("api_keys", mode="before")
     @classmethod

@@ -172,6 +172,7 @@ def segment_recording(
             "learned": [{"key": p.key, "parameters": p.to_dict()} for p in result.learned],
             "n_samples": int(result.n_samples),
             "sample_rate": float(trajectory.sample_rate),
+            "t0_ns": int(trajectory.timestamps_ns[0]) if trajectory.n_samples else None,
             "warnings": list(trajectory.warnings),
         }
 

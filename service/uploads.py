@@ -11,6 +11,7 @@ from service import tasks
 from service.pool import WorkerCrashedError, WorkerPool
 from service.problems import InvalidInputProblem, raise_problem
 from service.store import RecordingRecord, Store
+from service.store.recordings import sha256_hex
 
 
 async def read_upload(file: UploadFile, field: str) -> bytes:
@@ -33,6 +34,47 @@ async def inspect_and_store(
     max_bytes: int,
 ) -> RecordingRecord:
     """Inspect ``data`` in a worker (415/422 if unreadable) and store it with what was found."""
+    record, _ = await store_recording(
+        data, filename, reader, store=store, pool=pool, max_bytes=max_bytes
+    )
+    return record
+
+
+async def store_recording(
+    data: bytes,
+    filename: str,
+    reader: dict[str, Any],
+    *,
+    store: Store,
+    pool: WorkerPool,
+    max_bytes: int,
+) -> tuple[RecordingRecord, bool]:
+    """Store ``data`` once per SHA-256; return the recording and whether it is new.
+
+    Bytes already stored are not inspected again, unless the reader fields choose a
+    stream other than the stored choice (the choice is checked at once, 422 if bad).
+    """
+    known = await asyncio.to_thread(store.recordings.find, sha256_hex(data))
+    chose = any(reader.get(k) for k in ("topic", "body", "columns"))
+    if known is not None and (not chose or known.info.get("reader") == reader):
+        return known, False
+    outcome = await _inspect(data, reader, pool=pool, max_bytes=max_bytes)
+    if known is not None:
+        return known, False
+    info = {
+        "streams": outcome["streams"],
+        "warnings": outcome["warnings"],
+        "reader": reader,
+        "filename": filename,
+        "selected": outcome.get("selected"),
+    }
+    return await asyncio.to_thread(store.recordings.add_or_get, data, outcome["format"], info)
+
+
+async def _inspect(
+    data: bytes, reader: dict[str, Any], *, pool: WorkerPool, max_bytes: int
+) -> dict[str, Any]:
+    """What a worker finds in ``data``; raises the problem if it cannot be read."""
     try:
         outcome = await pool.run(tasks.inspect_recording, data, {**reader, "max_bytes": max_bytes})
     except WorkerCrashedError as exc:
@@ -41,13 +83,7 @@ async def inspect_and_store(
         )
     if not outcome["ok"]:
         raise_problem(outcome["problem"])
-    info = {
-        "streams": outcome["streams"],
-        "warnings": outcome["warnings"],
-        "reader": reader,
-        "filename": filename,
-    }
-    return await asyncio.to_thread(store.recordings.add, data, outcome["format"], info)
+    return outcome
 
 
 def recording_document(record: RecordingRecord) -> dict[str, Any]:

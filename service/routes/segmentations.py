@@ -1,15 +1,23 @@
-"""``/segmentations``: queue a segmentation job, poll it, list recent ones."""
+"""``/segmentations``: queue a segmentation job, poll it, list recent ones, export results.
+
+``POST`` takes an optional ``Idempotency-Key`` header: the same key with the same content
+(the recording's SHA-256 and every option) answers 200 with the job created first; the
+same key with other content is a 409 problem.
+"""
 
 from __future__ import annotations
 
 import asyncio
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, File, Form, Query, Response, UploadFile, status
+from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile, status
 
 from engine.result import SegmentOptions
+from service import results
+from service.callbacks import check_callback_url
 from service.deps import PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep
-from service.problems import InvalidInputProblem
+from service.job_documents import job_resource, summary_fields
+from service.problems import ApiProblem, ConflictProblem, InvalidInputProblem
 from service.routes import problem_responses
 from service.schemas import (
     JobStatus,
@@ -18,28 +26,14 @@ from service.schemas import (
     SegmentationPublic,
     SegmentationSummary,
 )
-from service.store import JobRecord, LibraryRecord, RecordingRecord
-from service.uploads import inspect_and_store, read_upload
+from service.store import LibraryRecord, RecordingRecord
+from service.store.jobs import IdempotencyConflictError
+from service.store.recordings import sha256_hex
+from service.uploads import read_upload, store_recording
 
 router = APIRouter(
     prefix="/segmentations", tags=["segmentations"], responses=problem_responses(401)
 )
-
-
-def summary_fields(job: JobRecord, progress: float | None = None) -> dict[str, Any]:
-    """The fields of a job shared by the list and the detail view."""
-    value = job.progress if progress is None or job.status != "running" else progress
-    return {
-        "id": job.id,
-        "status": job.status,
-        "progress": value,
-        "library": job.library,
-        "recording": job.recording_id,
-        "library_version": job.library_version,
-        "created_at": job.created_at,
-        "started_at": job.started_at,
-        "finished_at": job.finished_at,
-    }
 
 
 @router.post(
@@ -65,6 +59,13 @@ async def create_segmentation(
         bool | None, Form(description="Learn unknown pieces (default: true for dmp, false for dtw)")
     ] = None,
     threshold: Annotated[float | None, Form(description="Match threshold l_min")] = None,
+    callback_url: Annotated[
+        str | None, Form(description="http(s) URL POSTed the job, signed, when it ends")
+    ] = None,
+    idempotency_key: Annotated[
+        str | None,
+        Header(description="Repeat a request safely: same key and content -> the same job"),
+    ] = None,
 ) -> SegmentationAccepted:
     """Segment ``file`` or ``recording`` against ``library``; poll the ``Location`` returned."""
     if (file is None) == (recording is None):
@@ -73,16 +74,31 @@ async def create_segmentation(
             slug="file-or-recording",
             title="File or recording",
         )
-    lib = await asyncio.to_thread(store.libraries.get, library)
+    key = _check_key(idempotency_key)
+    callback = check_callback_url(callback_url, settings.callback_secret)
     segment = SegmentOptions(
         method=method,
         search=search,
         learn=(method == "dmp") if learn is None else learn,
         threshold=threshold,
     )
-    if file is not None:
-        data = await read_upload(file, "file")
-        record = await inspect_and_store(
+    segment_fields = {
+        "method": segment.method,
+        "search": segment.search,
+        "learn": segment.learn,
+        "threshold": segment.threshold,
+    }
+    data = await read_upload(file, "file") if file is not None else None
+    if data is not None:
+        digest = sha256_hex(data)
+    else:
+        digest = (await asyncio.to_thread(store.recordings.get, recording)).sha256
+    request_hash = results.request_hash(digest, library, segment_fields, reader, callback)
+    if key is not None and (replay := await _replay(store, key, request_hash, response)):
+        return replay
+    lib = await asyncio.to_thread(store.libraries.get, library)
+    if data is not None:
+        record, _ = await store_recording(
             data,
             file.filename or "recording",
             reader,
@@ -96,19 +112,71 @@ async def create_segmentation(
         stored = record.info.get("reader", {})
         fields = {k: reader.get(k) if reader.get(k) is not None else stored.get(k) for k in reader}
     _check_streams(record, lib, fields)
-    options = {
-        "reader": fields,
-        "segment": {
-            "method": segment.method,
-            "search": segment.search,
-            "learn": segment.learn,
-            "threshold": segment.threshold,
-        },
-    }
-    job = await asyncio.to_thread(store.jobs.create, lib.name, record.id, options)
+    options = {"reader": fields, "segment": segment_fields}
+    if key is None:
+        job = await asyncio.to_thread(
+            store.jobs.create, lib.name, record.id, options, callback_url=callback
+        )
+    else:
+        try:
+            job, created = await asyncio.to_thread(
+                store.jobs.create_idempotent,
+                key,
+                request_hash,
+                lib.name,
+                record.id,
+                options,
+                callback_url=callback,
+            )
+        except IdempotencyConflictError as exc:
+            raise _key_conflict(str(exc)) from exc
+        if not created:  # a concurrent request with the same key won the race
+            return _replayed(job.id, job.status, response)
     runner.submit(job.id)
     response.headers["Location"] = f"/segmentations/{job.id}"
     return SegmentationAccepted(id=job.id, status="queued")
+
+
+def _check_key(key: str | None) -> str | None:
+    """An ``Idempotency-Key`` of 1 to 200 printable ASCII characters, or a 400 problem."""
+    if key is None:
+        return None
+    if not 1 <= len(key) <= 200 or not key.isascii() or not key.isprintable():
+        raise ApiProblem(
+            "Idempotency-Key must be 1 to 200 printable ASCII characters",
+            slug="invalid-idempotency-key",
+            title="Invalid idempotency key",
+            status=400,
+        )
+    return key
+
+
+def _key_conflict(detail: str) -> ConflictProblem:
+    return ConflictProblem(detail, slug="idempotency-key-reused", title="Idempotency key reused")
+
+
+async def _replay(
+    store: StoreDep, key: str, request_hash: str, response: Response
+) -> SegmentationAccepted | None:
+    """The job an earlier request with ``key`` created (409 if its content differed)."""
+    found = await asyncio.to_thread(store.jobs.find_idempotent, key)
+    if found is None:
+        return None
+    stored_hash, job = found
+    if stored_hash != request_hash:
+        raise _key_conflict(
+            f"the Idempotency-Key {key!r} was already used for a different request "
+            f"(job {job.id}); use a new key for different content or options"
+        )
+    return _replayed(job.id, job.status, response)
+
+
+def _replayed(job_id: str, job_status: str, response: Response) -> SegmentationAccepted:
+    """200 with the existing job's id and ``Location``."""
+    response.status_code = status.HTTP_200_OK
+    response.headers["Location"] = f"/segmentations/{job_id}"
+    response.headers["Idempotent-Replayed"] = "true"
+    return SegmentationAccepted(id=job_id, status=job_status)
 
 
 def _check_streams(record: RecordingRecord, library: LibraryRecord, reader: dict[str, Any]) -> None:
@@ -139,10 +207,7 @@ def _check_streams(record: RecordingRecord, library: LibraryRecord, reader: dict
 )
 def get_segmentation(id: str, store: StoreDep, runner: RunnerDep) -> SegmentationPublic:
     """Status, progress and, when finished, the error or the segments."""
-    job = store.jobs.get(id)
-    return SegmentationPublic(
-        **summary_fields(job, runner.progress(id)), error=job.error, result=job.result
-    )
+    return job_resource(store.jobs.get(id), runner.progress(id))
 
 
 @router.get("", response_model=SegmentationList, summary="List recent segmentations")
@@ -157,3 +222,49 @@ def list_segmentations(
     jobs, total = store.jobs.list(limit=limit, offset=offset, status=status_)
     items = [SegmentationSummary(**summary_fields(j, runner.progress(j.id))) for j in jobs]
     return SegmentationList(items=items, total=total, limit=limit, offset=offset)
+
+
+@router.get(
+    "/{id}/segments.csv",
+    summary="A finished job's segments as CSV",
+    response_class=Response,
+    responses={
+        200: {"content": {"text/csv": {}}, "description": "One row per segment"},
+        **problem_responses(404, 409),
+    },
+)
+def get_segments_csv(id: str, store: StoreDep) -> Response:
+    """``start,end,t_start,t_end,primitive_id,primitive_name,learned,score,tau`` per segment."""
+    job = store.jobs.get(id)
+    text = results.segments_csv(results.finished_result(job))
+    return Response(
+        text,
+        media_type="text/csv; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="{id}.segments.csv"'},
+    )
+
+
+@router.get(
+    "/{id}/annotated.mcap",
+    summary="The MCAP recording with a /dmpseg/segments channel",
+    response_class=Response,
+    responses={
+        200: {"content": {"application/x-mcap": {}}, "description": "Original + segments"},
+        **problem_responses(404, 409),
+    },
+)
+async def get_annotated_mcap(id: str, store: StoreDep) -> Response:
+    """Every schema, channel and message of the upload plus one JSON message per segment."""
+    from service.annotate import annotate_mcap
+
+    job = await asyncio.to_thread(store.jobs.get, id)
+    result = results.finished_result(job)
+    record = await asyncio.to_thread(store.recordings.get, job.recording_id)
+    results.require_mcap(record, id)
+    data = await asyncio.to_thread(store.recordings.data, record.id)
+    annotated = await asyncio.to_thread(annotate_mcap, data, result, job.library)
+    return Response(
+        annotated,
+        media_type="application/x-mcap",
+        headers={"Content-Disposition": f'attachment; filename="{id}.annotated.mcap"'},
+    )

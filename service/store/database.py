@@ -65,6 +65,25 @@ _MIGRATIONS: tuple[str, ...] = (
     CREATE INDEX jobs_status ON jobs (status, created_at);
     CREATE INDEX jobs_created ON jobs (created_at);
     """,
+    # 2: one recording per SHA-256, idempotency keys of POST /segmentations, callbacks
+    """
+    UPDATE jobs SET recording_id = (
+        SELECT first.id FROM recordings first
+        WHERE first.sha256 = (SELECT r.sha256 FROM recordings r WHERE r.id = jobs.recording_id)
+        ORDER BY first.rowid LIMIT 1
+    );
+    DELETE FROM recordings
+    WHERE rowid NOT IN (SELECT MIN(rowid) FROM recordings GROUP BY sha256);
+    DROP INDEX recordings_sha256;
+    CREATE UNIQUE INDEX recordings_sha256_unique ON recordings (sha256);
+    ALTER TABLE jobs ADD COLUMN callback_url TEXT;
+    CREATE TABLE idempotency (
+        key          TEXT PRIMARY KEY,
+        request_hash TEXT NOT NULL,
+        job_id       TEXT NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+        created_at   TEXT NOT NULL
+    );
+    """,
 )
 
 SCHEMA_VERSION = len(_MIGRATIONS)

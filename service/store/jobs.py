@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import sqlite3
 import uuid
 from typing import Any
 
 from service.store.database import Database, utc_now
-from service.store.errors import NotFoundError
+from service.store.errors import ConflictError, NotFoundError
 from service.store.libraries import bump_version
 from service.store.primitives import insert_primitive, next_learned_name
 from service.store.records import JobRecord, PrimitiveRecord
@@ -19,25 +20,92 @@ _PRIMITIVES_OF = """
 """
 
 
+class IdempotencyConflictError(ConflictError):
+    """An idempotency key reused for a request with other content or options."""
+
+
+def _insert_job(
+    conn: sqlite3.Connection,
+    library: str,
+    recording_id: str,
+    options: dict[str, Any],
+    callback_url: str | None,
+) -> str:
+    """Insert a queued job inside the caller's transaction; return its id."""
+    row = conn.execute("SELECT id FROM libraries WHERE name = ?", (library,)).fetchone()
+    if row is None:
+        raise NotFoundError(f"no library named {library!r}")
+    job_id = uuid.uuid4().hex
+    conn.execute(
+        "INSERT INTO jobs (id, library_id, library_name, recording_id, options, status,"
+        " created_at, callback_url) VALUES (?, ?, ?, ?, ?, 'queued', ?, ?)",
+        (job_id, row["id"], library, recording_id, json.dumps(options), utc_now(), callback_url),
+    )
+    return job_id
+
+
 class JobRepository:
     """Queries on the ``jobs`` table."""
 
     def __init__(self, db: Database) -> None:
         self._db = db
 
-    def create(self, library: str, recording_id: str, options: dict[str, Any]) -> JobRecord:
+    def create(
+        self,
+        library: str,
+        recording_id: str,
+        options: dict[str, Any],
+        *,
+        callback_url: str | None = None,
+    ) -> JobRecord:
         """Queue a job segmenting ``recording_id`` against ``library``."""
-        job_id = uuid.uuid4().hex
         with self._db.transaction() as conn:
-            row = conn.execute("SELECT id FROM libraries WHERE name = ?", (library,)).fetchone()
-            if row is None:
-                raise NotFoundError(f"no library named {library!r}")
-            conn.execute(
-                "INSERT INTO jobs (id, library_id, library_name, recording_id, options, status,"
-                " created_at) VALUES (?, ?, ?, ?, ?, 'queued', ?)",
-                (job_id, row["id"], library, recording_id, json.dumps(options), utc_now()),
-            )
+            job_id = _insert_job(conn, library, recording_id, options, callback_url)
         return self.get(job_id)
+
+    def create_idempotent(
+        self,
+        key: str,
+        request_hash: str,
+        library: str,
+        recording_id: str,
+        options: dict[str, Any],
+        *,
+        callback_url: str | None = None,
+    ) -> tuple[JobRecord, bool]:
+        """Queue a job under an idempotency key, in one transaction with the key.
+
+        Returns the job and whether it is new. The same ``key`` with the same
+        ``request_hash`` returns the job created first; with another hash it raises
+        :class:`IdempotencyConflictError`.
+        """
+        with self._db.transaction() as conn:
+            row = conn.execute(
+                "SELECT request_hash, job_id FROM idempotency WHERE key = ?", (key,)
+            ).fetchone()
+            if row is None:
+                job_id = _insert_job(conn, library, recording_id, options, callback_url)
+                conn.execute(
+                    "INSERT INTO idempotency (key, request_hash, job_id, created_at)"
+                    " VALUES (?, ?, ?, ?)",
+                    (key, request_hash, job_id, utc_now()),
+                )
+            elif row["request_hash"] != request_hash:
+                raise IdempotencyConflictError(
+                    f"the Idempotency-Key {key!r} was already used for a different request "
+                    f"(job {row['job_id']}); use a new key for different content or options"
+                )
+            else:
+                job_id = row["job_id"]
+        return self.get(job_id), row is None
+
+    def find_idempotent(self, key: str) -> tuple[str, JobRecord] | None:
+        """The request hash and job stored under an idempotency key, if any."""
+        with self._db.reading() as conn:
+            row = conn.execute(
+                "SELECT request_hash, job_id FROM idempotency WHERE key = ?", (key,)
+            ).fetchone()
+        return None if row is None else (row["request_hash"], self.get(row["job_id"]))
 
     def get(self, job_id: str) -> JobRecord:
         """One job; :class:`NotFoundError` if absent."""
@@ -163,5 +231,6 @@ def _result_document(
         "learned_primitives": [primitive_id for primitive_id, _ in learned_ids.values()],
         "n_samples": int(outcome["n_samples"]),
         "sample_rate": float(outcome["sample_rate"]),
+        "t0_ns": outcome.get("t0_ns"),
         "warnings": list(outcome.get("warnings", [])),
     }

@@ -111,6 +111,7 @@ class JobRecord:
     finished_at: str | None
     error: dict[str, Any] | None
     result: dict[str, Any] | None
+    callback_url: str | None = None
 
     @classmethod
     def from_row(cls, row: sqlite3.Row) -> JobRecord:
@@ -129,4 +130,5 @@ class JobRecord:
             finished_at=row["finished_at"],
             error=_load(row["error"]),
             result=_load(row["result"]),
+            callback_url=row["callback_url"],
         )
