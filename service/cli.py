@@ -73,6 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_reader_arguments(segment)
 
+    from service.upload import add_arguments as add_upload_arguments
+
+    add_upload_arguments(
+        commands.add_parser("upload", help="send recordings to a server and collect the results")
+    )
+
     library = commands.add_parser("library", help="manage libraries").add_subparsers(
         dest="action", required=True
     )
@@ -120,6 +126,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "serve":
         return _serve(args)
+    if args.command == "upload":
+        from service.upload import run as upload
+
+        return upload(args)
     from service import cli_commands
     from service.store import StoreError
 
