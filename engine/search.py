@@ -44,6 +44,8 @@ PENALTY = 1.0
 #: Default novelty threshold on the fit ``-misfit / 2`` (a reduced chi-square of 1.3).
 THRESHOLD = -0.8
 NEW_PENALTY = 1.0
+#: Extra cost of a new piece that follows another new piece, in score-seconds.
+NEW_AFTER_NEW = 3.0
 BASELINE = 0.9
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
 REFINE_RADIUS = 0.15
@@ -62,6 +64,7 @@ class Piece:
     score: float
     tau: float
     theta: FloatArray
+    misfit: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,7 @@ class SearchParams:
     dt: float
     penalty: float = PENALTY
     new_penalty: float = NEW_PENALTY
+    new_after_new: float = NEW_AFTER_NEW
     baseline: float = BASELINE
     threshold: float = THRESHOLD
 
@@ -89,15 +93,18 @@ def global_search(
     """Best partition of the recording by dynamic programming over ``nodes``.
 
     ``nodes`` are sorted sample indices that start with 0 and end with the last sample.
+    The programme has two states per node: the piece ending there was explained by a
+    library primitive, or it was new. A new piece right after another new one costs
+    ``params.new_after_new`` more: without it a new movement is cheaper in two halves,
+    each with a smaller extent and so a tighter noise model, than whole.
     """
     k = nodes.shape[0]
-    best = np.full(k, -np.inf)
-    best[0] = 0.0
-    back: list[Piece | None] = [None] * k
-    back_node = np.full(k, -1)
+    best = np.full((k, 2), -np.inf)
+    best[0, 0] = 0.0
+    back: list[list[tuple[int, int, Piece] | None]] = [[None, None] for _ in range(k)]
     n_dof = matcher.y.shape[1]
     for i in range(k - 1):
-        if not np.isfinite(best[i]):
+        if not np.any(np.isfinite(best[i])):
             continue
         js = _edges(nodes, i, params)
         if js.shape[0] == 0:
@@ -105,39 +112,43 @@ def global_search(
         pm = matcher.match(int(nodes[i]), nodes[js])
         m, sc = pm.best()
         dur = (nodes[js] - nodes[i]) * params.dt
-        val = dur * sc - params.penalty
+        lib_val = dur * sc - params.penalty
         if allow_new:
             # same noise level as the best primitive, misfit at the threshold
             fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
-            new_score = sc - fit + params.threshold
-            new_val = dur * new_score - params.new_penalty
-            is_new = new_val > val
-            val = np.where(is_new, new_val, val)
+            new_val = dur * (sc - fit + params.threshold) - params.new_penalty
         else:
-            is_new = np.zeros(js.shape[0], dtype=bool)
-        cand = best[i] + val
+            new_val = np.full(js.shape[0], -np.inf)
+        from_state = int(np.argmax(best[i]))
+        after_new = best[i, 1] - params.new_after_new
+        new_from = 0 if best[i, 0] >= after_new else 1
+        new_prev = max(best[i, 0], after_new)
         for e, j in enumerate(js):
-            if cand[e] > best[j]:
-                best[j] = cand[e]
-                back_node[j] = i
-                if is_new[e]:
-                    back[j] = Piece(int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0,
-                                    np.zeros((n_dof, 3)))
-                else:
-                    back[j] = Piece(int(nodes[i]), int(nodes[j]), int(m[e]), float(sc[e]),
-                                    float(pm.tau[m[e], e]), pm.theta[m[e], e])
+            lib_total = best[i, from_state] + lib_val[e]
+            if lib_total > best[j, 0]:
+                best[j, 0] = lib_total
+                back[j][0] = (i, from_state, Piece(
+                    int(nodes[i]), int(nodes[j]), int(m[e]), float(sc[e]),
+                    float(pm.tau[m[e], e]), pm.theta[m[e], e], float(pm.misfit[m[e], e])))
+            new_total = new_prev + new_val[e]
+            if allow_new and new_total > best[j, 1]:
+                best[j, 1] = new_total
+                back[j][1] = (i, new_from, Piece(
+                    int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0,
+                    np.zeros((n_dof, 3))))
     last = k - 1
-    if not np.isfinite(best[last]):
-        reachable = np.nonzero(np.isfinite(best))[0]
+    if not np.any(np.isfinite(best[last])):
+        reachable = np.nonzero(np.any(np.isfinite(best), axis=1))[0]
         last = int(reachable[-1])
     pieces: list[Piece] = []
-    j = last
+    j, state = last, int(np.argmax(best[last]))
     while j > 0:
-        piece = back[j]
-        if piece is None:
+        entry = back[j][state]
+        if entry is None:
             break
+        i, prev_state, piece = entry
         pieces.append(piece)
-        j = int(back_node[j])
+        j, state = i, prev_state
     pieces.reverse()
     return pieces
 

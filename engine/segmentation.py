@@ -29,7 +29,7 @@ Progress = Callable[[float], None]
 
 #: Most primitives one run may learn.
 MAX_LEARNED = 20
-NEW_END = "dp"
+
 
 
 def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
@@ -156,8 +156,7 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         if not new:
             return pieces
         first = new[0]
-        learn(Piece(first.start, first.end if NEW_END == "dp" else _evidence_end(matcher, nodes, first.start, params, options),
-                    NEW, 0.0, 0.0, first.theta))
+        learn(first)
         if progress:
             progress(0.5)
     return global_search(matcher, nodes, params, allow_new=False)
