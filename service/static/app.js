@@ -264,7 +264,10 @@ async function showResult() {
   const url = await imageUrl(`/segmentations/${job.id}/plot.png`);
   if (state.plot) URL.revokeObjectURL(state.plot);
   state.plot = url;
-  $("plot").src = url;
+  const img = $("plot");
+  img.src = url;
+  await img.decode();
+  img.dataset.rendered = String(Number(img.dataset.rendered || 0) + 1); // for tests: a new plot
 }
 
 function showLearned(ids) {

@@ -138,6 +138,25 @@ async def test_segmentation_plot_endpoints_return_png_and_svg(
 
 
 @pytest.mark.anyio
+@pytest.mark.usefixtures("needs_engine")
+async def test_plot_shows_the_current_name_of_a_renamed_learned_primitive(
+    client: httpx.AsyncClient, drawing_csv: bytes, helpers: Any
+) -> None:
+    """After a learned primitive is renamed, its job's plot is drawn again with the new
+    name: the PNG (deterministic for the same picture) changes once, then stays."""
+    await helpers.import_trained_drawing_library(client, primitives=("line", "semicircle-up"))
+    job = await _segment(client, helpers, drawing_csv)
+    (learned,) = job["result"]["learned_primitives"]
+    url = f"/segmentations/{job['id']}/plot.png"
+    before = (await client.get(url)).content
+    assert before == (await client.get(url)).content
+    patched = await client.patch(f"/libraries/draw/primitives/{learned}", json={"name": "zigzag"})
+    assert patched.status_code == 200, patched.text
+    after = (await client.get(url)).content
+    assert after != before and after == (await client.get(url)).content
+
+
+@pytest.mark.anyio
 async def test_plots_of_unknown_or_failed_jobs_are_problems(
     client: httpx.AsyncClient, make_csv: Callable[..., bytes], helpers: Any
 ) -> None:
