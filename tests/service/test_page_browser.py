@@ -149,11 +149,34 @@ def _demonstration_files(directory: Path, name: str, count: int = 3) -> list[Pat
     return paths
 
 
+def _two_topic_mcap(path: Path) -> Path:
+    """An MCAP with two 3-DOF JSON position topics, so the reader needs a choice."""
+    import json as json_module
+
+    from mcap.writer import Writer
+
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="", library="dmpseg page test")
+        schema = writer.register_schema("Point", "jsonschema", b'{"type": "object"}')
+        channels = [writer.register_channel(t, "json", schema) for t in ("/left", "/right")]
+        for i in range(200):
+            stamp = 1_700_000_000_000_000_000 + i * 10_000_000
+            for k, channel in enumerate(channels):
+                point = {"x": 0.001 * i, "y": 0.1 * k, "z": 0.0005 * i}
+                data = json_module.dumps(point).encode()
+                writer.add_message(channel, log_time=stamp, publish_time=stamp, data=data)
+        writer.finish()
+    return path
+
+
 def test_library_view_adds_and_deletes_primitives_and_shows_problems(
     page: Any, api: httpx.Client, tmp_path: Path
 ) -> None:
-    """In a new library: a bad upload shows the problem's title and detail; a primitive
-    trained from demonstration files appears with a thumbnail; deleting removes it."""
+    """In a new library: a bad upload shows the problem's title and detail; a file with
+    two topics asks which one, and the job's failure (wrong DOF) is shown as its problem;
+    a primitive trained from demonstration files appears with a thumbnail; deleting
+    removes it."""
     assert api.post("/libraries", json={"name": "scratch", "dof": 2}).status_code == 201
     page.reload()
     page.wait_for_selector("body[data-ready=true]")  # the key is remembered
@@ -173,6 +196,14 @@ def test_library_view_adds_and_deletes_primitives_and_shows_problems(
     assert page.inner_text("#error-title").strip()
     assert page.inner_text("#error-detail").strip()
     assert "Traceback" not in page.inner_text("#error")
+
+    page.set_input_files("#recording-file", str(_two_topic_mcap(tmp_path / "two.mcap")))
+    page.wait_for_selector("#stream-row:not([hidden])")
+    assert page.locator("#stream option").all_inner_texts()[0].startswith("/left")
+    page.select_option("#stream", "/right")
+    page.click("#segment-button")  # a 3-DOF stream against a 2-DOF library: the job fails
+    page.wait_for_function("() => /freedom/.test(document.getElementById('error').textContent)")
+    assert page.inner_text("#error-title").strip()
 
     page.fill("#primitive-name", "line")
     page.set_input_files(
