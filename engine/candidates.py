@@ -26,8 +26,9 @@ def smoothed_velocity(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> F
 def cut_profile(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
     """The profile ``h(t)`` whose minima are candidate cuts.
 
-    ``v`` is the speed ``|y'|`` and ``v'`` the magnitude of the acceleration, both from a
-    Savitzky-Golay filter over ``smoothing`` seconds. Each term is divided by its mean
+    ``v`` is the speed ``|y'|`` and ``v'`` its rate of change ``d|y'|/dt`` (not the
+    magnitude of the acceleration vector, which stays large where a movement turns), both
+    from Savitzky-Golay filters over ``smoothing`` seconds. Each term is divided by its mean
     over the recording, so ``h`` is dimensionless and its minima do not depend on the
     unit of length or the sample rate.
 
@@ -43,9 +44,10 @@ def cut_profile(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatAr
     """
     win, order = _window(y.shape[0], dt, smoothing)
     v = savgol_filter(y, win, order, deriv=1, delta=dt, axis=0)
-    a = savgol_filter(y, win, order, deriv=2, delta=dt, axis=0)
-    v2 = np.sum(v**2, axis=1)
-    a2 = np.sum(a**2, axis=1)
+    speed = np.sqrt(np.sum(v**2, axis=1))
+    accel = savgol_filter(speed, win, order, deriv=1, delta=dt)
+    v2 = speed**2
+    a2 = accel**2
     return v2 / max(float(v2.mean()), 1e-300) + a2 / max(float(a2.mean()), 1e-300)
 
 

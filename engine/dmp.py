@@ -256,6 +256,7 @@ def rollout(
     dt: float,
     n_steps: int | None = None,
     start_velocity: FloatArray | None = None,
+    phase0: float = 0.0,
     alpha_z: float = ALPHA_Z,
     beta_z: float = BETA_Z,
     alpha_x: float = ALPHA_X,
@@ -274,6 +275,8 @@ def rollout(
         Number of samples; default ``round(duration / dt) + 1``.
     start_velocity : ndarray, shape (n_dof,), optional
         Initial velocity in units per second (default at rest).
+    phase0 : float
+        Fraction of the movement already done at the first sample (default 0).
 
     Returns
     -------
@@ -285,7 +288,7 @@ def rollout(
         n_steps = int(round(duration / dt)) + 1
     tau = 1.0 / duration
     phi, gamma = zoh_transition(tau, dt, alpha_z=alpha_z, beta_z=beta_z)
-    x = phase(np.arange(n_steps) * dt * tau, alpha_x)
+    x = phase(phase0 + np.arange(n_steps) * dt * tau, alpha_x)
     f = forcing(x, weights, alpha_x)
     s = np.where(scaled, (goal - start) / np.where(scaled, delta_g, 1.0), 1.0)
     u = alpha_z * beta_z * goal[None, :] + s[None, :] * f

@@ -20,6 +20,11 @@ from engine.scoring import fit_piece_ends, tau_grid
 
 FloatArray = NDArray[np.float64]
 
+#: Fractions of a movement that may already be done where a piece starts: a piece of a
+#: co-articulated movement begins while the movement is under way (its first part
+#: belongs to the previous piece).
+PHASE_OFFSETS: tuple[float, ...] = (0.0, 0.07, 0.14, 0.21)
+
 
 @dataclass(frozen=True)
 class PieceMatches:
@@ -43,6 +48,7 @@ class PieceMatches:
     tau: FloatArray
     theta: FloatArray
     misfit: FloatArray
+    phase0: FloatArray
 
     def best(self) -> tuple[NDArray[np.int64], FloatArray]:
         """Index of the best primitive per end and its score."""
@@ -61,6 +67,7 @@ class FitsView:
     tau: FloatArray
     theta: FloatArray
     misfit: FloatArray
+    phase0: FloatArray
 
 
 class LibraryMatcher:
@@ -75,6 +82,7 @@ class LibraryMatcher:
         min_duration: float,
         max_duration: float,
         learned_noise: bool = True,
+        phase_offsets: Sequence[float] = PHASE_OFFSETS,
     ) -> None:
         self.learned_noise = learned_noise
         self.velocity = smoothed_velocity(y, dt)
@@ -84,6 +92,7 @@ class LibraryMatcher:
         self.taus = tau_grid(min_duration, max_duration)
         self.max_len = int(np.floor(max_duration / dt)) + 1
         self.primitives: list[Primitive] = []
+        self.phase_offsets = tuple(phase_offsets)
         self._banks: list[ResponseBank] = []
         self._cache: dict[tuple[int, tuple[int, ...]], PieceMatches] = {}
 
@@ -93,7 +102,11 @@ class LibraryMatcher:
         Cached matches stay valid: only the new primitive's rows are computed later.
         """
         self.primitives.append(primitive)
-        self._banks.append(response_bank(primitive, self.taus, self.max_len, self.dt))
+        n = self.taus.shape[0]
+        self._banks.append(response_bank(
+            primitive, np.tile(self.taus, len(self.phase_offsets)), self.max_len, self.dt,
+            np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
+        ))
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
         """Add several primitives."""
@@ -107,7 +120,7 @@ class LibraryMatcher:
             self.scale, noise=prim.noise if self.learned_noise else None,
             anchored=~prim.scaled, anchor=prim.delta_g, start_velocity=self.velocity[start],
         )
-        return FitsView(fits.score, fits.tau, fits.theta, fits.misfit)
+        return FitsView(fits.score, fits.tau, fits.theta, fits.misfit, fits.phase0)
 
     def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
         """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
@@ -129,14 +142,16 @@ class LibraryMatcher:
         tau = np.zeros((n_p, n_e))
         theta = np.zeros((n_p, n_e, n_dof, 3))
         misfit = np.full((n_p, n_e), np.inf)
+        phase0 = np.zeros((n_p, n_e))
         if hit is not None:
-            score[:done], tau[:done], theta[:done], misfit[:done] = (
-                hit.score, hit.tau, hit.theta, hit.misfit)
+            score[:done], tau[:done], theta[:done], misfit[:done], phase0[:done] = (
+                hit.score, hit.tau, hit.theta, hit.misfit, hit.phase0)
         if n_e:
             lengths = ends - start + 1
             for i in range(done, n_p):
                 f = self._fit(i, start, lengths)
                 score[i], tau[i], theta[i], misfit[i] = f.score, f.tau, f.theta, f.misfit
-        out = PieceMatches(start, ends, score, tau, theta, misfit)
+                phase0[i] = f.phase0
+        out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
         self._cache[key] = out
         return out

@@ -22,6 +22,7 @@ def rollout(
     dt: float,
     start_velocity: FloatArray | None = None,
     n_steps: int | None = None,
+    phase0: float = 0.0,
 ) -> FloatArray:
     """Generate the primitive's movement from ``start`` to ``goal``.
 
@@ -55,7 +56,7 @@ def rollout(
     return dmp.rollout(
         primitive.weights, primitive.delta_g, primitive.scaled,
         start=start, goal=goal, duration=duration, dt=dt, n_steps=n_steps,
-        start_velocity=start_velocity,
+        start_velocity=start_velocity, phase0=phase0,
         alpha_z=primitive.alpha_z, beta_z=primitive.beta_z, alpha_x=primitive.alpha_x,
     )
 
@@ -69,5 +70,6 @@ def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> Floa
     """
     n = segment.end - segment.start
     p0 = np.asarray(segment.p0 if segment.p0 else segment.goal, dtype=float)
+    v0 = np.asarray(segment.v0, dtype=float) if segment.v0 else None
     return rollout(primitive, start=p0, goal=np.asarray(segment.goal), duration=1.0 / segment.tau,
-                   dt=dt, n_steps=n)
+                   dt=dt, n_steps=n, start_velocity=v0, phase0=segment.phase0)

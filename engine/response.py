@@ -47,12 +47,17 @@ class ResponseBank:
     offset : ndarray, shape (n_tau, n_steps, n_dof)
         ``F`` per step and DOF.
     dt : float
+    phase0 : ndarray, shape (n_tau,)
+        Fraction of the movement already done at the piece's first sample, per row (the
+        phase there is ``exp(-alpha_x phase0)``): pieces of co-articulated movements
+        start while the movement is under way.
     """
 
     taus: FloatArray
     design: FloatArray
     offset: FloatArray
     dt: float
+    phase0: FloatArray
 
     @property
     def n_steps(self) -> int:
@@ -73,13 +78,21 @@ def _transitions(
     return phis, gammas
 
 
-def response_bank(primitive: Primitive, taus: FloatArray, n_steps: int, dt: float) -> ResponseBank:
+def response_bank(
+    primitive: Primitive,
+    taus: FloatArray,
+    n_steps: int,
+    dt: float,
+    phase0: FloatArray | float = 0.0,
+) -> ResponseBank:
     """Simulate the unit responses of ``primitive`` for every ``tau`` in ``taus``.
 
     Parameters
     ----------
     taus : ndarray, shape (n_tau,)
         Time scales in 1/s.
+    phase0 : float or ndarray, shape (n_tau,)
+        Fraction of the movement done at the first sample, per ``tau`` row.
     n_steps : int
         Number of samples (the start sample included).
     dt : float
@@ -89,7 +102,9 @@ def response_bank(primitive: Primitive, taus: FloatArray, n_steps: int, dt: floa
     n_tau, n_dof = taus.shape[0], primitive.n_dof
     phis, gammas = _transitions(tuple(taus.tolist()), dt, primitive.alpha_z, primitive.beta_z)
     k = np.arange(n_steps)
-    x = np.exp(-primitive.alpha_x * taus[:, None] * dt * k[None, :])  # (n_tau, n_steps)
+    # (n_tau, n_steps)
+    phase0 = np.broadcast_to(np.asarray(phase0, dtype=float), taus.shape).copy()
+    x = np.exp(-primitive.alpha_x * (phase0[:, None] + taus[:, None] * dt * k[None, :]))
     act = basis_activations(x.reshape(-1), primitive.n_basis, primitive.alpha_x)
     f = (act @ primitive.weights).reshape(n_tau, n_steps, n_dof)
 
@@ -117,4 +132,5 @@ def response_bank(primitive: Primitive, taus: FloatArray, n_steps: int, dt: floa
     v_col = np.broadcast_to(hom_v[:, :, None], g_col.shape)
     design = np.stack([g_col, p_col, v_col], axis=-1)
     offset = np.where(scaled, 0.0, force_p)
-    return ResponseBank(taus=taus, design=np.ascontiguousarray(design), offset=offset, dt=dt)
+    return ResponseBank(taus=taus, design=np.ascontiguousarray(design), offset=offset, dt=dt,
+                        phase0=phase0)

@@ -65,7 +65,9 @@ class Segment:
     ``start`` is its first sample and ``end`` one past its last; times in seconds from
     the first sample. ``tau`` is the fitted time scale (1/s; the fitted duration is
     ``1/tau``), ``goal`` the fitted goal per DOF, ``score`` the normalised per-sample
-    log-likelihood (DMP) or the negated normalised warping distance (DTW).
+    log-likelihood (DMP) or the negated normalised warping distance (DTW). ``p0`` and
+    ``v0`` are the fitted start position and velocity (units, units/s), ``phase0`` the
+    fraction of the movement already done at ``start`` (co-articulation).
     """
 
     start: int
@@ -79,6 +81,8 @@ class Segment:
     tau: float
     goal: tuple[float, ...]
     p0: tuple[float, ...] = ()
+    v0: tuple[float, ...] = ()
+    phase0: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -93,6 +97,7 @@ class Segment:
             "score": self.score,
             "tau": self.tau,
             "goal": list(self.goal),
+            "phase0": self.phase0,
         }
 
 

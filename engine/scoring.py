@@ -72,6 +72,8 @@ class PieceFits:
         Mean over DOF of the squared residual per sample divided by the expected noise
         variance (a reduced chi-square: about 1 for an instance of the primitive);
         NaN when the maximum-likelihood noise is used.
+    phase0 : ndarray, shape (n_ends,)
+        Fraction of the movement already done at the piece's first sample.
     """
 
     lengths: NDArray[np.int64]
@@ -79,6 +81,7 @@ class PieceFits:
     tau: FloatArray
     theta: FloatArray
     misfit: FloatArray
+    phase0: FloatArray
 
 
 def length_scale(y: FloatArray, dt: float, lag: float = 1.0) -> float:
@@ -136,7 +139,8 @@ def fit_piece_ends(
     n_ends = lengths.shape[0]
     n_dof = y.shape[1]
     if n_ends == 0:
-        return PieceFits(lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)), np.empty(0))
+        return PieceFits(lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)), np.empty(0),
+                         np.empty(0))
     L = int(lengths.max())
     # Work relative to the first sample: G + P = 1, so shifting y shifts g and p0 only,
     # and the small ridge below then does not depend on where the piece sits in space.
@@ -149,7 +153,8 @@ def fit_piece_ends(
     sxy = np.cumsum(X * t[..., None], axis=1)[:, idx]  # (n_tau, n_ends, dof, 3)
     syy = np.cumsum(t * t, axis=1)[:, idx]  # (n_tau, n_ends, dof)
     sxx = sxx + 1e-9 * np.trace(sxx, axis1=-2, axis2=-1)[..., None, None] * np.eye(3)
-    cover = bank.taus[:, None] * (lengths[None, :] - 1) * bank.dt  # (n_tau, n_ends)
+    # fraction of the movement covered by the end of the piece (n_tau, n_ends)
+    cover = bank.phase0[:, None] + bank.taus[:, None] * (lengths[None, :] - 1) * bank.dt
     if noise is None:
         theta = np.linalg.solve(sxx, sxy[..., None])[..., 0]
         sse = np.maximum(syy - np.einsum("...i,...i->...", sxy, theta), 0.0)
@@ -185,6 +190,7 @@ def fit_piece_ends(
         tau=bank.taus[best],
         theta=theta,
         misfit=misfit[best, cols],
+        phase0=bank.phase0[best],
     )
 
 

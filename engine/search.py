@@ -46,7 +46,7 @@ THRESHOLD = -0.8
 NEW_PENALTY = 1.0
 #: Extra cost of a new piece that follows another new piece, in score-seconds.
 NEW_AFTER_NEW = 3.0
-BASELINE = 0.9
+BASELINE = 0.5
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
 REFINE_RADIUS = 0.15
 
@@ -65,6 +65,7 @@ class Piece:
     tau: float
     theta: FloatArray
     misfit: float = float("nan")
+    phase0: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -129,7 +130,8 @@ def global_search(
                 best[j, 0] = lib_total
                 back[j][0] = (i, from_state, Piece(
                     int(nodes[i]), int(nodes[j]), int(m[e]), float(sc[e]),
-                    float(pm.tau[m[e], e]), pm.theta[m[e], e], float(pm.misfit[m[e], e])))
+                    float(pm.tau[m[e], e]), pm.theta[m[e], e], float(pm.misfit[m[e], e]),
+                    float(pm.phase0[m[e], e])))
             new_total = new_prev + new_val[e]
             if allow_new and new_total > best[j, 1]:
                 best[j, 1] = new_total
@@ -170,7 +172,7 @@ def greedy_step(
     dur = (ends - start) * params.dt
     k = int(np.argmax(dur * (sc - params.baseline)))
     piece = Piece(start, int(ends[k]), int(m[k]), float(sc[k]), float(pm.tau[m[k], k]),
-                  pm.theta[m[k], k])
+                  pm.theta[m[k], k], float(pm.misfit[m[k], k]), float(pm.phase0[m[k], k]))
     fit = -0.5 * float(pm.misfit[m[k], k])
     return (piece if fit >= params.threshold else None), piece
 
@@ -211,7 +213,7 @@ def refine_cuts(
         c = int(cuts[b])
         rm = rfits[b]
         out[i] = Piece(left.start, c, left.primitive, float(lm.score[b]), float(lm.tau[b]),
-                       lm.theta[b])
+                       lm.theta[b], float(lm.misfit[b]), float(lm.phase0[b]))
         out[i + 1] = Piece(c, right.end, right.primitive, float(rm.score[0]), float(rm.tau[0]),
-                           rm.theta[0])
+                           rm.theta[0], float(rm.misfit[0]), float(rm.phase0[0]))
     return out

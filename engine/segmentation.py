@@ -18,7 +18,7 @@ from engine.candidates import candidate_points
 from engine.completion import learn_primitive, piece_evidence
 from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
-from engine.matching import LibraryMatcher
+from engine.matching import PHASE_OFFSETS, LibraryMatcher
 from engine.primitive import Primitive
 from engine.result import Segment, SegmentationResult, SegmentOptions
 from engine.scoring import length_scale
@@ -111,6 +111,10 @@ def segment(
     matcher = LibraryMatcher(
         y, dt, length_scale(y, dt),
         min_duration=options.min_duration, max_duration=options.max_duration,
+        # Pieces that start part-way into a movement (co-articulation) only in the global
+        # search: its per-segment penalty keeps such partial fits from splitting whole
+        # movements, the greedy rule has no such brake.
+        phase_offsets=PHASE_OFFSETS if options.search == "global" else (0.0,),
     )
     matcher.extend(library)
     n_lib = len(library)
@@ -135,7 +139,7 @@ def segment(
     for i, p in enumerate(pieces):
         prim = matcher.primitives[p.primitive]
         segs.append(_segment_of(p.start, p.end, n, dt, prim, p.primitive >= n_lib, p.score,
-                                p.tau, p.theta, last=i == len(pieces) - 1))
+                                p.tau, p.theta, last=i == len(pieces) - 1, phase0=p.phase0))
     scores = _candidate_scores(matcher, cands, pieces, params)
     if progress:
         progress(1.0)
@@ -176,7 +180,8 @@ def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
             end = _evidence_end(matcher, nodes, start, params, options)
             idx = learn(Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
             fit = matcher.match_one(idx, start, np.array([end]))
-            match = Piece(start, end, idx, float(fit.score[0]), float(fit.tau[0]), fit.theta[0])
+            match = Piece(start, end, idx, float(fit.score[0]), float(fit.tau[0]), fit.theta[0],
+                          float(fit.misfit[0]), float(fit.phase0[0]))
         elif match is None:
             match = best
         pieces.append(match)
@@ -201,13 +206,16 @@ def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
     return np.median(np.stack([p.noise for p in library]), axis=0)
 
 
-def _segment_of(start, end, n, dt, prim, learned, score, tau, theta, *, last) -> Segment:
+def _segment_of(start, end, n, dt, prim, learned, score, tau, theta, *, last,
+                phase0: float = 0.0) -> Segment:
     stop = n if last else end
     return Segment(
         start=int(start), end=int(stop), t_start=start * dt, t_end=stop * dt,
         primitive_key=prim.key or prim.name, primitive_name=prim.name, learned=bool(learned),
         score=float(score), tau=float(tau), goal=tuple(float(v) for v in theta[:, 0]),
         p0=tuple(float(v) for v in theta[:, 1]),
+        v0=tuple(float(v) for v in theta[:, 2]),
+        phase0=float(phase0),
     )
 
 

@@ -81,9 +81,9 @@ def test_candidates_find_the_junctions_of_bell_shaped_speed_profiles():
 
 
 def test_cut_profile_is_dimensionless():
-    """h(t) and its minima are the same in metres and in millimetres (rtol 1e-10)."""
+    """h(t) and its minima are the same in metres and in millimetres (rtol 1e-8)."""
     y, _, _ = _strokes()
-    np.testing.assert_allclose(cut_profile(1000 * y, DT), cut_profile(y, DT), rtol=1e-10)
+    np.testing.assert_allclose(cut_profile(1000 * y, DT), cut_profile(y, DT), rtol=1e-8)
     np.testing.assert_array_equal(candidate_points(1000 * y, DT), candidate_points(y, DT))
 
 
