@@ -49,6 +49,8 @@ GOAL_PRIOR = 0.1
 START_WEIGHT = 10.0
 #: Prior sd of the start velocity around the observed one, in extents per duration.
 VELOCITY_PRIOR = 0.3
+#: Cost of starting part-way into a movement, in score-seconds per unit of phase.
+OFFSET_COST = 2.0
 #: Smallest relative noise variance used when scoring with a primitive's learned noise.
 NOISE_FLOOR = 1e-4
 _LOG_2PIE = float(np.log(2 * np.pi * np.e))
@@ -178,6 +180,10 @@ def fit_piece_ends(
         misfit = chi.mean(axis=-1)
         score = -0.5 * (np.log(2 * np.pi * var / scale**2)[None] + chi).mean(axis=-1)
     admissible = (cover >= r_lo) & (cover <= r_hi)
+    if np.any(bank.phase0 > 0):
+        # Starting part-way into a movement costs OFFSET_COST * phase0 score-seconds, so a
+        # primitive cannot cheaply explain the tail of some other movement.
+        score = score - OFFSET_COST * bank.phase0[:, None] / ((lengths[None, :] - 1) * bank.dt)
     score = np.where(admissible, score, -np.inf)
     best = np.argmax(score, axis=0)
     cols = np.arange(n_ends)
