@@ -55,15 +55,18 @@ def score_sequence(
         a, b = boundaries[i], boundaries[i + 1]
         overlap = [max(0, min(b, s.end) - max(a, s.start)) for s in predicted]
         assigned.append(predicted[int(np.argmax(overlap))])
-    learned_for_missing = {s.primitive_key for s, lab in zip(assigned, labels, strict=True)
-                           if lab == missing}
+    learned_for_missing = {
+        s.primitive_key for s, lab in zip(assigned, labels, strict=True) if lab == missing
+    }
     seg_ok = 0
     for s, lab in zip(assigned, labels, strict=True):
         if lab != missing:
             seg_ok += (not s.learned) and s.primitive_name == lab
         else:
-            clash = any(o.primitive_key == s.primitive_key and other != missing
-                        for o, other in zip(assigned, labels, strict=True))
+            clash = any(
+                o.primitive_key == s.primitive_key and other != missing
+                for o, other in zip(assigned, labels, strict=True)
+            )
             seg_ok += s.learned and len(learned_for_missing) == 1 and not clash
     full = cuts_ok == len(true_ends) and seg_ok == len(labels) and len(predicted) == len(labels)
     return Score(full, cuts_ok, len(true_ends), seg_ok, len(labels))

@@ -49,10 +49,15 @@ class Row:
 
     def as_json(self) -> dict:
         return {
-            "condition": self.condition, "variant": self.variant, "search": self.search,
-            "sequences_correct": self.sequences_correct, "sequences": self.sequences,
-            "cuts_correct": self.cuts_correct, "cuts": self.cuts,
-            "segments_correct": self.segments_correct, "segments": self.segments,
+            "condition": self.condition,
+            "variant": self.variant,
+            "search": self.search,
+            "sequences_correct": self.sequences_correct,
+            "sequences": self.sequences,
+            "cuts_correct": self.cuts_correct,
+            "cuts": self.cuts,
+            "segments_correct": self.segments_correct,
+            "segments": self.segments,
             "seconds_per_sequence": self.seconds / max(self.sequences, 1),
         }
 
@@ -84,8 +89,7 @@ def run_condition(
             rng = np.random.default_rng([seed, k, 11])
             missing = seq.labels[int(rng.integers(0, len(seq.labels)))]
             lib = [p for p in library if p.name != missing]
-        opts = engine.SegmentOptions(method=method, search=search, learn=incomplete,
-                                     refine=refine)
+        opts = engine.SegmentOptions(method=method, search=search, learn=incomplete, refine=refine)
         t0 = time.perf_counter()
         result = engine.segment(seq.positions, seq.dt, lib, opts)
         row.seconds += time.perf_counter() - t0
@@ -99,8 +103,10 @@ def run_condition(
         row.segments_correct += s.segments_correct
         if verbose and not s.sequence_correct:
             pred = [(x.end, x.primitive_name) for x in result.segments]
-            print(f"  miss seq {k}: true {list(zip(seq.boundaries[1:], seq.labels))} "
-                  f"missing={missing} pred {pred}")
+            print(
+                f"  miss seq {k}: true {list(zip(seq.boundaries[1:], seq.labels, strict=True))} "
+                f"missing={missing} pred {pred}"
+            )
     return row
 
 
@@ -119,8 +125,10 @@ def main(argv: list[str] | None = None) -> list[Row]:
     library = [engine.train_primitive(v, dt, name=k) for k, v in demos.items()]
     rows: list[Row] = []
     conditions = args.conditions.split(",")
-    print(f"{'variant':14s} {'condition':22s} {'search':7s} {'sequences':>10s} {'cuts':>9s} "
-          f"{'labels':>9s} {'s/seq':>6s}   paper")
+    print(
+        f"{'variant':14s} {'condition':22s} {'search':7s} {'sequences':>10s} {'cuts':>9s} "
+        f"{'labels':>9s} {'s/seq':>6s}   paper"
+    )
     for variant in args.variants.split(","):
         seqs = build_sequences(args.sequences, args.seed, variant)
         plan = []
@@ -131,16 +139,27 @@ def main(argv: list[str] | None = None) -> list[Row]:
                 plan += [("dmp", cond, s) for s in args.searches.split(",")]
         for method, cond, search in plan:
             row = Row(f"{method.upper()} {cond}", variant, search)
-            run_condition(library, seqs, method=method, search=search,
-                          incomplete=cond == "incomplete", seed=args.seed, row=row,
-                          verbose=args.verbose, refine=args.refine)
+            run_condition(
+                library,
+                seqs,
+                method=method,
+                search=search,
+                incomplete=cond == "incomplete",
+                seed=args.seed,
+                row=row,
+                verbose=args.verbose,
+                refine=args.refine,
+            )
             rows.append(row)
             p = PAPER.get((method, cond))
             paper = f"{p[0]}/20 {p[1]}/100 {p[2]}/100" if p else ""
-            print(f"{variant:14s} {row.condition:22s} {search:7s} "
-                  f"{row.sequences_correct:4d}/{row.sequences:<5d} "
-                  f"{row.cuts_correct:3d}/{row.cuts:<5d} {row.segments_correct:3d}/{row.segments:<5d}"
-                  f" {row.seconds / row.sequences:6.2f}   {paper}", flush=True)
+            print(
+                f"{variant:14s} {row.condition:22s} {search:7s} "
+                f"{row.sequences_correct:4d}/{row.sequences:<5d} "
+                f"{row.cuts_correct:3d}/{row.cuts:<5d} {row.segments_correct:3d}/{row.segments:<5d}"
+                f" {row.seconds / row.sequences:6.2f}   {paper}",
+                flush=True,
+            )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump([r.as_json() for r in rows], fh, indent=2)

@@ -119,7 +119,8 @@ def learn_primitive(
     :data:`DEFAULT_NOISE`.
     """
     comp = complete_trajectory(y, dt, coverage=coverage)
-    prim = train_primitive([comp.positions], dt, name=name, key=key, n_basis=n_basis,
-                           origin="learned")
+    prim = train_primitive(
+        [comp.positions], dt, name=name, key=key, n_basis=n_basis, origin="learned"
+    )
     n = np.full(prim.n_dof, DEFAULT_NOISE) if noise is None else np.asarray(noise, dtype=float)
     return prim.with_(noise=n, template=np.asarray(y, dtype=float))

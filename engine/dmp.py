@@ -297,7 +297,9 @@ def rollout(
     out = np.empty((n_steps, start.shape[0]))
     out[0] = p
     for k in range(1, n_steps):
-        z, p = (phi[0, 0] * z + phi[0, 1] * p + gamma[0] * u[k - 1],
-                phi[1, 0] * z + phi[1, 1] * p + gamma[1] * u[k - 1])
+        z, p = (
+            phi[0, 0] * z + phi[0, 1] * p + gamma[0] * u[k - 1],
+            phi[1, 0] * z + phi[1, 1] * p + gamma[1] * u[k - 1],
+        )
         out[k] = p
     return out

@@ -54,6 +54,11 @@ def log_evidence(
     logdet_sn = -2.0 * float(np.sum(np.log(np.diag(chol))))
     logdet_s0 = -m * np.log(alpha)
     return float(
-        gammaln(a_n) - gammaln(a0) + a0 * np.log(b0) - a_n * np.log(b_n)
-        + 0.5 * logdet_sn - 0.5 * logdet_s0 - 0.5 * n * np.log(2 * np.pi)
+        gammaln(a_n)
+        - gammaln(a0)
+        + a0 * np.log(b0)
+        - a_n * np.log(b_n)
+        + 0.5 * logdet_sn
+        - 0.5 * logdet_s0
+        - 0.5 * n * np.log(2 * np.pi)
     )

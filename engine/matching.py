@@ -53,8 +53,10 @@ class PieceMatches:
     def best(self) -> tuple[NDArray[np.int64], FloatArray]:
         """Index of the best primitive per end and its score."""
         if self.score.shape[0] == 0:
-            return (np.zeros(self.ends.shape[0], dtype=np.int64),
-                    np.full(self.ends.shape[0], -np.inf))
+            return (
+                np.zeros(self.ends.shape[0], dtype=np.int64),
+                np.full(self.ends.shape[0], -np.inf),
+            )
         m = np.argmax(self.score, axis=0)
         return m, self.score[m, np.arange(self.ends.shape[0])]
 
@@ -103,10 +105,15 @@ class LibraryMatcher:
         """
         self.primitives.append(primitive)
         n = self.taus.shape[0]
-        self._banks.append(response_bank(
-            primitive, np.tile(self.taus, len(self.phase_offsets)), self.max_len, self.dt,
-            np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
-        ))
+        self._banks.append(
+            response_bank(
+                primitive,
+                np.tile(self.taus, len(self.phase_offsets)),
+                self.max_len,
+                self.dt,
+                np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
+            )
+        )
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
         """Add several primitives."""
@@ -116,9 +123,14 @@ class LibraryMatcher:
     def _fit(self, index: int, start: int, lengths: NDArray[np.int64]) -> FitsView:
         prim = self.primitives[index]
         fits = fit_piece_ends(
-            self._banks[index], self.y[start : start + int(lengths.max())], lengths,
-            self.scale, noise=prim.noise if self.learned_noise else None,
-            anchored=~prim.scaled, anchor=prim.delta_g, start_velocity=self.velocity[start],
+            self._banks[index],
+            self.y[start : start + int(lengths.max())],
+            lengths,
+            self.scale,
+            noise=prim.noise if self.learned_noise else None,
+            anchored=~prim.scaled,
+            anchor=prim.delta_g,
+            start_velocity=self.velocity[start],
         )
         return FitsView(fits.score, fits.tau, fits.theta, fits.misfit, fits.phase0)
 
@@ -145,7 +157,12 @@ class LibraryMatcher:
         phase0 = np.zeros((n_p, n_e))
         if hit is not None:
             score[:done], tau[:done], theta[:done], misfit[:done], phase0[:done] = (
-                hit.score, hit.tau, hit.theta, hit.misfit, hit.phase0)
+                hit.score,
+                hit.tau,
+                hit.theta,
+                hit.misfit,
+                hit.phase0,
+            )
         if n_e:
             lengths = ends - start + 1
             for i in range(done, n_p):

@@ -105,7 +105,9 @@ class Primitive:
         if not np.all(np.isfinite(w)) or not np.all(np.isfinite(tpl)):
             raise InvalidPrimitiveError("weights and template must be finite")
         if not (np.isfinite(self.duration) and self.duration > 0):
-            raise InvalidPrimitiveError(f"duration must be a positive number of seconds, got {self.duration}")
+            raise InvalidPrimitiveError(
+                f"duration must be a positive number of seconds, got {self.duration}"
+            )
         if not (np.isfinite(self.template_dt) and self.template_dt > 0):
             raise InvalidPrimitiveError(f"template_dt must be positive, got {self.template_dt}")
         if np.any(self.noise <= 0):
@@ -170,9 +172,20 @@ class Primitive:
             If a field is missing or has the wrong shape or type.
         """
         if not isinstance(doc, dict):
-            raise InvalidPrimitiveError(f"a primitive document must be an object, got {type(doc).__name__}")
-        required = ("name", "weights", "delta_g", "duration", "goal", "start", "noise",
-                    "template", "template_dt")
+            raise InvalidPrimitiveError(
+                f"a primitive document must be an object, got {type(doc).__name__}"
+            )
+        required = (
+            "name",
+            "weights",
+            "delta_g",
+            "duration",
+            "goal",
+            "start",
+            "noise",
+            "template",
+            "template_dt",
+        )
         missing = [k for k in required if k not in doc]
         if missing:
             raise InvalidPrimitiveError(f"primitive document lacks {', '.join(missing)}")

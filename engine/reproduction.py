@@ -54,10 +54,19 @@ def rollout(
     if round(duration / dt) > 1_000_000:
         raise InvalidTrajectoryError("duration / dt exceeds 1,000,000 samples")
     return dmp.rollout(
-        primitive.weights, primitive.delta_g, primitive.scaled,
-        start=start, goal=goal, duration=duration, dt=dt, n_steps=n_steps,
-        start_velocity=start_velocity, phase0=phase0,
-        alpha_z=primitive.alpha_z, beta_z=primitive.beta_z, alpha_x=primitive.alpha_x,
+        primitive.weights,
+        primitive.delta_g,
+        primitive.scaled,
+        start=start,
+        goal=goal,
+        duration=duration,
+        dt=dt,
+        n_steps=n_steps,
+        start_velocity=start_velocity,
+        phase0=phase0,
+        alpha_z=primitive.alpha_z,
+        beta_z=primitive.beta_z,
+        alpha_x=primitive.alpha_x,
     )
 
 
@@ -71,5 +80,13 @@ def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> Floa
     n = segment.end - segment.start
     p0 = np.asarray(segment.p0 if segment.p0 else segment.goal, dtype=float)
     v0 = np.asarray(segment.v0, dtype=float) if segment.v0 else None
-    return rollout(primitive, start=p0, goal=np.asarray(segment.goal), duration=1.0 / segment.tau,
-                   dt=dt, n_steps=n, start_velocity=v0, phase0=segment.phase0)
+    return rollout(
+        primitive,
+        start=p0,
+        goal=np.asarray(segment.goal),
+        duration=1.0 / segment.tau,
+        dt=dt,
+        n_steps=n,
+        start_velocity=v0,
+        phase0=segment.phase0,
+    )

@@ -132,5 +132,6 @@ def response_bank(
     v_col = np.broadcast_to(hom_v[:, :, None], g_col.shape)
     design = np.stack([g_col, p_col, v_col], axis=-1)
     offset = np.where(scaled, 0.0, force_p)
-    return ResponseBank(taus=taus, design=np.ascontiguousarray(design), offset=offset, dt=dt,
-                        phase0=phase0)
+    return ResponseBank(
+        taus=taus, design=np.ascontiguousarray(design), offset=offset, dt=dt, phase0=phase0
+    )

@@ -52,7 +52,8 @@ class SegmentOptions:
             raise EngineError(f"search must be 'greedy' or 'global', got {self.search!r}")
         if not (0 < self.min_duration < self.max_duration):
             raise EngineError(
-                f"need 0 < min_duration < max_duration, got {self.min_duration}, {self.max_duration}"
+                "need 0 < min_duration < max_duration, got "
+                f"{self.min_duration}, {self.max_duration}"
             )
         if self.n_basis < 2:
             raise EngineError(f"n_basis must be at least 2, got {self.n_basis}")
@@ -136,7 +137,9 @@ class SegmentationResult:
             "segments": [s.to_dict() for s in self.segments],
             "learned_primitives": [p.key for p in self.learned],
             "candidates": self.candidates.tolist(),
-            "candidate_scores": [None if not np.isfinite(v) else float(v) for v in self.candidate_scores],
+            "candidate_scores": [
+                None if not np.isfinite(v) else float(v) for v in self.candidate_scores
+            ],
             "n_samples": self.n_samples,
             "sample_rate": 1.0 / self.dt,
         }

@@ -141,8 +141,9 @@ def fit_piece_ends(
     n_ends = lengths.shape[0]
     n_dof = y.shape[1]
     if n_ends == 0:
-        return PieceFits(lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)), np.empty(0),
-                         np.empty(0))
+        return PieceFits(
+            lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)), np.empty(0), np.empty(0)
+        )
     L = int(lengths.max())
     # Work relative to the first sample: G + P = 1, so shifting y shifts g and p0 only,
     # and the small ridge below then does not depend on where the piece sits in space.

@@ -128,16 +128,30 @@ def global_search(
             lib_total = best[i, from_state] + lib_val[e]
             if lib_total > best[j, 0]:
                 best[j, 0] = lib_total
-                back[j][0] = (i, from_state, Piece(
-                    int(nodes[i]), int(nodes[j]), int(m[e]), float(sc[e]),
-                    float(pm.tau[m[e], e]), pm.theta[m[e], e], float(pm.misfit[m[e], e]),
-                    float(pm.phase0[m[e], e])))
+                back[j][0] = (
+                    i,
+                    from_state,
+                    Piece(
+                        int(nodes[i]),
+                        int(nodes[j]),
+                        int(m[e]),
+                        float(sc[e]),
+                        float(pm.tau[m[e], e]),
+                        pm.theta[m[e], e],
+                        float(pm.misfit[m[e], e]),
+                        float(pm.phase0[m[e], e]),
+                    ),
+                )
             new_total = new_prev + new_val[e]
             if allow_new and new_total > best[j, 1]:
                 best[j, 1] = new_total
-                back[j][1] = (i, new_from, Piece(
-                    int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0,
-                    np.zeros((n_dof, 3))))
+                back[j][1] = (
+                    i,
+                    new_from,
+                    Piece(
+                        int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0, np.zeros((n_dof, 3))
+                    ),
+                )
     last = k - 1
     if not np.any(np.isfinite(best[last])):
         reachable = np.nonzero(np.any(np.isfinite(best), axis=1))[0]
@@ -171,15 +185,21 @@ def greedy_step(
     m, sc = pm.best()
     dur = (ends - start) * params.dt
     k = int(np.argmax(dur * (sc - params.baseline)))
-    piece = Piece(start, int(ends[k]), int(m[k]), float(sc[k]), float(pm.tau[m[k], k]),
-                  pm.theta[m[k], k], float(pm.misfit[m[k], k]), float(pm.phase0[m[k], k]))
+    piece = Piece(
+        start,
+        int(ends[k]),
+        int(m[k]),
+        float(sc[k]),
+        float(pm.tau[m[k], k]),
+        pm.theta[m[k], k],
+        float(pm.misfit[m[k], k]),
+        float(pm.phase0[m[k], k]),
+    )
     fit = -0.5 * float(pm.misfit[m[k], k])
     return (piece if fit >= params.threshold else None), piece
 
 
-def refine_cuts(
-    matcher: LibraryMatcher, pieces: list[Piece], params: SearchParams
-) -> list[Piece]:
+def refine_cuts(matcher: LibraryMatcher, pieces: list[Piece], params: SearchParams) -> list[Piece]:
     """Move each cut between two library pieces off the candidate grid, if that pays.
 
     A cut may move by up to :data:`REFINE_RADIUS` seconds; its new place maximises the
@@ -191,10 +211,8 @@ def refine_cuts(
         left, right = out[i], out[i + 1]
         if left.primitive == NEW or right.primitive == NEW:
             continue
-        lo = max(left.start + params.min_len - 1, left.end - radius,
-                 right.end - params.max_len + 1)
-        hi = min(right.end - params.min_len + 1, left.end + radius,
-                 left.start + params.max_len - 1)
+        lo = max(left.start + params.min_len - 1, left.end - radius, right.end - params.max_len + 1)
+        hi = min(right.end - params.min_len + 1, left.end + radius, left.start + params.max_len - 1)
         if hi <= lo:
             continue
         cuts = np.arange(lo, hi + 1)
@@ -212,8 +230,24 @@ def refine_cuts(
             continue
         c = int(cuts[b])
         rm = rfits[b]
-        out[i] = Piece(left.start, c, left.primitive, float(lm.score[b]), float(lm.tau[b]),
-                       lm.theta[b], float(lm.misfit[b]), float(lm.phase0[b]))
-        out[i + 1] = Piece(c, right.end, right.primitive, float(rm.score[0]), float(rm.tau[0]),
-                           rm.theta[0], float(rm.misfit[0]), float(rm.phase0[0]))
+        out[i] = Piece(
+            left.start,
+            c,
+            left.primitive,
+            float(lm.score[b]),
+            float(lm.tau[b]),
+            lm.theta[b],
+            float(lm.misfit[b]),
+            float(lm.phase0[b]),
+        )
+        out[i + 1] = Piece(
+            c,
+            right.end,
+            right.primitive,
+            float(rm.score[0]),
+            float(rm.tau[0]),
+            rm.theta[0],
+            float(rm.misfit[0]),
+            float(rm.phase0[0]),
+        )
     return out

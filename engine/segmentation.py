@@ -31,7 +31,6 @@ Progress = Callable[[float], None]
 MAX_LEARNED = 20
 
 
-
 def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
     """Check shape, finiteness and length of a recording; return it as float64."""
     y = np.asarray(y, dtype=float)
@@ -100,8 +99,18 @@ def segment(
     if options.method == "dtw":
         pieces_dtw = dtw_segment(y, dt, list(library), nodes, params.min_len, params.max_len)
         segs = tuple(
-            _segment_of(p.start, p.end, n, dt, library[p.primitive], False, p.score, 0.0,
-                        np.zeros((y.shape[1], 3)), last=i == len(pieces_dtw) - 1)
+            _segment_of(
+                p.start,
+                p.end,
+                n,
+                dt,
+                library[p.primitive],
+                False,
+                p.score,
+                0.0,
+                np.zeros((y.shape[1], 3)),
+                last=i == len(pieces_dtw) - 1,
+            )
             for i, p in enumerate(pieces_dtw)
         )
         if progress:
@@ -109,8 +118,11 @@ def segment(
         return SegmentationResult(segs, (), cands, np.full(cands.shape[0], np.nan), n, dt)
 
     matcher = LibraryMatcher(
-        y, dt, length_scale(y, dt),
-        min_duration=options.min_duration, max_duration=options.max_duration,
+        y,
+        dt,
+        length_scale(y, dt),
+        min_duration=options.min_duration,
+        max_duration=options.max_duration,
         # Pieces that start part-way into a movement (co-articulation) only in the global
         # search: its per-segment penalty keeps such partial fits from splitting whole
         # movements, the greedy rule has no such brake.
@@ -123,8 +135,14 @@ def segment(
 
     def learn(piece: Piece) -> int:
         key = f"new-{len(learned) + 1}"
-        prim = learn_primitive(y[piece.start : piece.end + 1], dt, name=key, key=key,
-                               noise=noise, n_basis=options.n_basis)
+        prim = learn_primitive(
+            y[piece.start : piece.end + 1],
+            dt,
+            name=key,
+            key=key,
+            noise=noise,
+            n_basis=options.n_basis,
+        )
         learned.append(prim)
         matcher.add(prim)
         return len(matcher.primitives) - 1
@@ -138,8 +156,21 @@ def segment(
     segs = []
     for i, p in enumerate(pieces):
         prim = matcher.primitives[p.primitive]
-        segs.append(_segment_of(p.start, p.end, n, dt, prim, p.primitive >= n_lib, p.score,
-                                p.tau, p.theta, last=i == len(pieces) - 1, phase0=p.phase0))
+        segs.append(
+            _segment_of(
+                p.start,
+                p.end,
+                n,
+                dt,
+                prim,
+                p.primitive >= n_lib,
+                p.score,
+                p.tau,
+                p.theta,
+                last=i == len(pieces) - 1,
+                phase0=p.phase0,
+            )
+        )
     scores = _candidate_scores(matcher, cands, pieces, params)
     if progress:
         progress(1.0)
@@ -174,14 +205,23 @@ def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
         ends = nodes[(span >= params.min_len - 1) & (span <= params.max_len - 1)]
         if ends.shape[0] == 0:
             break
-        match, best = greedy_step(matcher, start, ends, params) if matcher.primitives else (
-            None, None)
+        match, best = (
+            greedy_step(matcher, start, ends, params) if matcher.primitives else (None, None)
+        )
         if match is None and options.learn:
             end = _evidence_end(matcher, nodes, start, params, options)
             idx = learn(Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
             fit = matcher.match_one(idx, start, np.array([end]))
-            match = Piece(start, end, idx, float(fit.score[0]), float(fit.tau[0]), fit.theta[0],
-                          float(fit.misfit[0]), float(fit.phase0[0]))
+            match = Piece(
+                start,
+                end,
+                idx,
+                float(fit.score[0]),
+                float(fit.tau[0]),
+                fit.theta[0],
+                float(fit.misfit[0]),
+                float(fit.phase0[0]),
+            )
         elif match is None:
             match = best
         pieces.append(match)
@@ -195,8 +235,9 @@ def _evidence_end(matcher, nodes, start, params, options) -> int:
     """Step 3's cut: the candidate end with the largest per-sample model evidence."""
     span = nodes - start
     ends = nodes[(span >= params.min_len - 1) & (span <= params.max_len - 1)]
-    ev = np.array([piece_evidence(matcher.y[start : e + 1], params.dt, n_basis=options.n_basis)
-                   for e in ends])
+    ev = np.array(
+        [piece_evidence(matcher.y[start : e + 1], params.dt, n_basis=options.n_basis) for e in ends]
+    )
     return int(ends[int(np.argmax(ev))])
 
 
@@ -206,13 +247,21 @@ def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
     return np.median(np.stack([p.noise for p in library]), axis=0)
 
 
-def _segment_of(start, end, n, dt, prim, learned, score, tau, theta, *, last,
-                phase0: float = 0.0) -> Segment:
+def _segment_of(
+    start, end, n, dt, prim, learned, score, tau, theta, *, last, phase0: float = 0.0
+) -> Segment:
     stop = n if last else end
     return Segment(
-        start=int(start), end=int(stop), t_start=start * dt, t_end=stop * dt,
-        primitive_key=prim.key or prim.name, primitive_name=prim.name, learned=bool(learned),
-        score=float(score), tau=float(tau), goal=tuple(float(v) for v in theta[:, 0]),
+        start=int(start),
+        end=int(stop),
+        t_start=start * dt,
+        t_end=stop * dt,
+        primitive_key=prim.key or prim.name,
+        primitive_name=prim.name,
+        learned=bool(learned),
+        score=float(score),
+        tau=float(tau),
+        goal=tuple(float(v) for v in theta[:, 0]),
         p0=tuple(float(v) for v in theta[:, 1]),
         v0=tuple(float(v) for v in theta[:, 2]),
         phase0=float(phase0),

@@ -34,9 +34,17 @@ def demonstration_noise(
     acc = np.zeros(primitive.n_dof)
     for d in demonstrations:
         r = rollout(
-            primitive.weights, primitive.delta_g, primitive.scaled,
-            start=d[0], goal=d[-1], duration=(d.shape[0] - 1) * dt, dt=dt, n_steps=d.shape[0],
-            alpha_z=primitive.alpha_z, beta_z=primitive.beta_z, alpha_x=primitive.alpha_x,
+            primitive.weights,
+            primitive.delta_g,
+            primitive.scaled,
+            start=d[0],
+            goal=d[-1],
+            duration=(d.shape[0] - 1) * dt,
+            dt=dt,
+            n_steps=d.shape[0],
+            alpha_z=primitive.alpha_z,
+            beta_z=primitive.beta_z,
+            alpha_x=primitive.alpha_x,
         )
         extent = max(float(np.max(np.ptp(d, axis=0))), 1e-300)
         acc += np.mean((r - d) ** 2, axis=0) / extent**2
