@@ -7,6 +7,9 @@ piece with its score, ``tau`` and ``(g, p0, v0)``.
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -15,8 +18,15 @@ from numpy.typing import NDArray
 
 from engine.candidates import smoothed_velocity
 from engine.primitive import Primitive
-from engine.response import ResponseBank, response_bank
-from engine.scoring import fit_piece_ends, tau_grid
+from engine.response import response_bank
+from engine.scoring import (
+    BankStack,
+    StackEntry,
+    fit_stack_ends,
+    fit_stack_starts,
+    stack_entry,
+    tau_grid,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -72,6 +82,48 @@ class FitsView:
     phase0: FloatArray
 
 
+#: Most primitives whose stack entries are kept between segmentations (about 4-10 MB each
+#: on the default 2D grid): a library used for many recordings is simulated once.
+ENTRY_CACHE_SIZE = 24
+_entries: OrderedDict[bytes, StackEntry] = OrderedDict()
+_entries_lock = threading.Lock()
+
+
+def _entry_key(
+    primitive: Primitive, taus: FloatArray, n_steps: int, dt: float, phase0: FloatArray
+) -> bytes:
+    h = hashlib.blake2b(digest_size=20)
+    for a in (primitive.weights, primitive.delta_g, primitive.scaled, taus, phase0):
+        a = np.ascontiguousarray(a)
+        h.update(str((a.dtype, a.shape)).encode())
+        h.update(a.tobytes())
+    params = (primitive.alpha_x, primitive.alpha_z, primitive.beta_z, primitive.n_basis)
+    h.update(repr((params, n_steps, float(dt))).encode())
+    return h.digest()
+
+
+def cached_entry(
+    primitive: Primitive, taus: FloatArray, n_steps: int, dt: float, phase0: FloatArray
+) -> StackEntry:
+    """The :class:`~engine.scoring.StackEntry` of ``primitive`` on a grid, memoised.
+
+    Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
+    so an edited primitive never reuses a stale entry.
+    """
+    key = _entry_key(primitive, taus, n_steps, dt, phase0)
+    with _entries_lock:
+        hit = _entries.get(key)
+        if hit is not None:
+            _entries.move_to_end(key)
+            return hit
+    entry = stack_entry(response_bank(primitive, taus, n_steps, dt, phase0))
+    with _entries_lock:
+        _entries[key] = entry
+        while len(_entries) > ENTRY_CACHE_SIZE:
+            _entries.popitem(last=False)
+    return entry
+
+
 class LibraryMatcher:
     """Scores pieces of one recording against a growing list of primitives."""
 
@@ -95,7 +147,9 @@ class LibraryMatcher:
         self.max_len = int(np.floor(max_duration / dt)) + 1
         self.primitives: list[Primitive] = []
         self.phase_offsets = tuple(phase_offsets)
-        self._banks: list[ResponseBank] = []
+        # primitives grouped by grid and gains: (stack, position in it) per primitive
+        self._stacks: list[BankStack] = []
+        self._where: list[tuple[int, int]] = []
         self._cache: dict[tuple[int, tuple[int, ...]], PieceMatches] = {}
 
     def add(self, primitive: Primitive) -> None:
@@ -103,36 +157,79 @@ class LibraryMatcher:
 
         Cached matches stay valid: only the new primitive's rows are computed later.
         """
-        self.primitives.append(primitive)
         n = self.taus.shape[0]
-        self._banks.append(
-            response_bank(
-                primitive,
-                np.tile(self.taus, len(self.phase_offsets)),
-                self.max_len,
-                self.dt,
-                np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
-            )
+        entry = cached_entry(
+            primitive,
+            np.tile(self.taus, len(self.phase_offsets)),
+            self.max_len,
+            self.dt,
+            np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
         )
+        s_i = next((i for i, st in enumerate(self._stacks) if st.compatible(entry)), None)
+        if s_i is None:
+            self._stacks.append(BankStack(entry, learned=self.learned_noise))
+            s_i = len(self._stacks) - 1
+        stack = self._stacks[s_i]
+        stack.append(
+            entry,
+            noise=primitive.noise if self.learned_noise else None,
+            anchored=~primitive.scaled,
+            anchor=primitive.delta_g,
+        )
+        self._where.append((s_i, len(stack) - 1))
+        self.primitives.append(primitive)
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
         """Add several primitives."""
         for p in primitives:
             self.add(p)
 
+    def _fit_many(
+        self, starts: list[int], lengths: list[NDArray[np.int64]], done: int
+    ) -> list[list[FitsView]]:
+        """Fits of primitives ``done ..`` (library order) to ``y[a : a + h]`` per start ``a``."""
+        out: list[dict[int, FitsView]] = [{} for _ in starts]
+        for s_i, stack in enumerate(self._stacks):
+            todo = [i for i, (s, _) in enumerate(self._where) if s == s_i and i >= done]
+            if not todo:
+                continue
+            fits = fit_stack_starts(
+                stack,
+                self.y,
+                starts,
+                lengths,
+                self.scale,
+                velocities=self.velocity,
+                p_from=self._where[todo[0]][1],
+            )
+            for slot, f in zip(out, fits, strict=True):
+                for i in todo:
+                    pos = self._where[i][1]
+                    row = f.row[pos]
+                    slot[i] = FitsView(
+                        f.score[pos],
+                        stack.taus[row],
+                        f.theta[pos],
+                        f.misfit[pos],
+                        stack.phase0[row],
+                    )
+        return [[slot[i] for i in range(done, len(self.primitives))] for slot in out]
+
     def _fit(self, index: int, start: int, lengths: NDArray[np.int64]) -> FitsView:
-        prim = self.primitives[index]
-        fits = fit_piece_ends(
-            self._banks[index],
+        s_i, pos = self._where[index]
+        stack = self._stacks[s_i]
+        fits = fit_stack_ends(
+            stack,
             self.y[start : start + int(lengths.max())],
             lengths,
             self.scale,
-            noise=prim.noise if self.learned_noise else None,
-            anchored=~prim.scaled,
-            anchor=prim.delta_g,
             start_velocity=self.velocity[start],
+            p_from=pos,
         )
-        return FitsView(fits.score, fits.tau, fits.theta, fits.misfit, fits.phase0)
+        row = fits.row[pos]
+        return FitsView(
+            fits.score[pos], stack.taus[row], fits.theta[pos], fits.misfit[pos], stack.phase0[row]
+        )
 
     def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
         """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
@@ -141,34 +238,51 @@ class LibraryMatcher:
 
     def match(self, start: int, ends: NDArray[np.int64]) -> PieceMatches:
         """Fit every primitive to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
-        ends = np.asarray(ends, dtype=np.int64)
-        key = (start, tuple(ends.tolist()))
-        n_p = len(self._banks)
-        hit = self._cache.get(key)
-        if hit is not None and hit.score.shape[0] == n_p:
-            return hit
-        done = 0 if hit is None else hit.score.shape[0]
-        n_e = ends.shape[0]
+        return self.match_many([(start, ends)])[0]
+
+    def match_many(self, requests: Sequence[tuple[int, NDArray[np.int64]]]) -> list[PieceMatches]:
+        """:meth:`match` for many ``(start, ends)`` at once (one compiled pass per batch).
+
+        Results are cached; a request seen before is only extended by the primitives
+        added since.
+        """
+        n_p = len(self.primitives)
         n_dof = self.y.shape[1]
-        score = np.full((n_p, n_e), -np.inf)
-        tau = np.zeros((n_p, n_e))
-        theta = np.zeros((n_p, n_e, n_dof, 3))
-        misfit = np.full((n_p, n_e), np.inf)
-        phase0 = np.zeros((n_p, n_e))
-        if hit is not None:
-            score[:done], tau[:done], theta[:done], misfit[:done], phase0[:done] = (
-                hit.score,
-                hit.tau,
-                hit.theta,
-                hit.misfit,
-                hit.phase0,
+        results: list[PieceMatches | None] = [None] * len(requests)
+        pending: dict[int, list[int]] = {}
+        keys = []
+        for r_i, (start, ends) in enumerate(requests):
+            ends = np.asarray(ends, dtype=np.int64)
+            key = (int(start), tuple(ends.tolist()))
+            keys.append((key, ends))
+            hit = self._cache.get(key)
+            if hit is not None and hit.score.shape[0] == n_p:
+                results[r_i] = hit
+                continue
+            done = 0 if hit is None else hit.score.shape[0]
+            pending.setdefault(done, []).append(r_i)
+        for done, idxs in pending.items():
+            todo = [i for i in idxs if keys[i][1].shape[0]]
+            fits = self._fit_many(
+                [keys[i][0][0] for i in todo], [keys[i][1] - keys[i][0][0] + 1 for i in todo], done
             )
-        if n_e:
-            lengths = ends - start + 1
-            for i in range(done, n_p):
-                f = self._fit(i, start, lengths)
-                score[i], tau[i], theta[i], misfit[i] = f.score, f.tau, f.theta, f.misfit
-                phase0[i] = f.phase0
-        out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
-        self._cache[key] = out
-        return out
+            by_request = dict(zip(todo, fits, strict=True))
+            for r_i in idxs:
+                (start, _), ends = keys[r_i]
+                n_e = ends.shape[0]
+                score = np.full((n_p, n_e), -np.inf)
+                tau = np.zeros((n_p, n_e))
+                theta = np.zeros((n_p, n_e, n_dof, 3))
+                misfit = np.full((n_p, n_e), np.inf)
+                phase0 = np.zeros((n_p, n_e))
+                hit = self._cache.get(keys[r_i][0])
+                if hit is not None:
+                    score[:done], tau[:done], theta[:done] = hit.score, hit.tau, hit.theta
+                    misfit[:done], phase0[:done] = hit.misfit, hit.phase0
+                for i, f in enumerate(by_request.get(r_i, []), start=done):
+                    score[i], tau[i], theta[i], misfit[i] = f.score, f.tau, f.theta, f.misfit
+                    phase0[i] = f.phase0
+                out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
+                self._cache[keys[r_i][0]] = out
+                results[r_i] = out
+        return [r for r in results if r is not None]

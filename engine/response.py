@@ -29,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.dmp import basis_activations, zoh_transition
+from engine.kernels import simulate_responses
 from engine.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
@@ -51,6 +52,16 @@ class ResponseBank:
         Fraction of the movement already done at the piece's first sample, per row (the
         phase there is ``exp(-alpha_x phase0)``): pieces of co-articulated movements
         start while the movement is under way.
+    step, hom_p, hom_v : ndarray, shape (n_tau, n_steps)
+        The parts of the design shared by all primitives with the same gains:
+        ``alpha_z beta_z step``, ``hom_p`` and ``V`` (see the module docstring).
+    force : ndarray, shape (n_tau, n_steps, n_dof)
+        ``force_k``, the primitive's own part.
+    az_bz : float
+        ``alpha_z * beta_z``.
+    scaled : ndarray of bool, shape (n_dof,)
+    delta_g : ndarray, shape (n_dof,)
+        The divisor of ``force`` in the scaled columns (1 for unscaled DOF).
     """
 
     taus: FloatArray
@@ -58,6 +69,13 @@ class ResponseBank:
     offset: FloatArray
     dt: float
     phase0: FloatArray
+    step: FloatArray
+    hom_p: FloatArray
+    hom_v: FloatArray
+    force: FloatArray
+    az_bz: float
+    scaled: NDArray[np.bool_]
+    delta_g: FloatArray
 
     @property
     def n_steps(self) -> int:
@@ -76,6 +94,27 @@ def _transitions(
     phis.setflags(write=False)
     gammas.setflags(write=False)
     return phis, gammas
+
+
+@lru_cache(maxsize=4)
+def _activations(
+    taus: tuple[float, ...],
+    phase0: tuple[float, ...],
+    n_steps: int,
+    dt: float,
+    n_basis: int,
+    alpha_x: float,
+) -> FloatArray:
+    """Basis activations at every (tau, step), shape (n_tau * n_steps, n_basis).
+
+    They depend on the grid and the basis only, so all primitives of a library share them.
+    """
+    k = np.arange(n_steps)
+    tau = np.asarray(taus)[:, None]
+    x = np.exp(-alpha_x * (np.asarray(phase0)[:, None] + tau * dt * k[None, :]))
+    act = basis_activations(x.reshape(-1), n_basis, alpha_x)
+    act.setflags(write=False)
+    return act
 
 
 def response_bank(
@@ -101,28 +140,20 @@ def response_bank(
     taus = np.asarray(taus, dtype=float)
     n_tau, n_dof = taus.shape[0], primitive.n_dof
     phis, gammas = _transitions(tuple(taus.tolist()), dt, primitive.alpha_z, primitive.beta_z)
-    k = np.arange(n_steps)
     # (n_tau, n_steps)
     phase0 = np.broadcast_to(np.asarray(phase0, dtype=float), taus.shape).copy()
-    x = np.exp(-primitive.alpha_x * (phase0[:, None] + taus[:, None] * dt * k[None, :]))
-    act = basis_activations(x.reshape(-1), primitive.n_basis, primitive.alpha_x)
+    act = _activations(
+        tuple(taus.tolist()),
+        tuple(phase0.tolist()),
+        n_steps,
+        dt,
+        primitive.n_basis,
+        primitive.alpha_x,
+    )
     f = (act @ primitive.weights).reshape(n_tau, n_steps, n_dof)
 
-    hom = np.zeros((n_tau, n_steps, 2, 2))  # Phi^k
-    step = np.zeros((n_tau, n_steps, 2))
-    force = np.zeros((n_tau, n_steps, 2, n_dof))
-    hom[:, 0] = np.eye(2)
-    for j in range(1, n_steps):
-        hom[:, j] = np.einsum("tab,tbc->tac", phis, hom[:, j - 1])
-        step[:, j] = np.einsum("tab,tb->ta", phis, step[:, j - 1]) + gammas
-        force[:, j] = (
-            np.einsum("tab,tbd->tad", phis, force[:, j - 1])
-            + gammas[:, :, None] * f[:, j - 1][:, None, :]
-        )
-    hom_p = hom[:, :, 1, 1]  # position from unit start position
-    hom_v = hom[:, :, 1, 0] / taus[:, None]  # position from unit start velocity (z0 = v0 / tau)
-    step_p = step[:, :, 1]
-    force_p = force[:, :, 1, :]  # (n_tau, n_steps, n_dof)
+    hom_p, hom_z, step_p, force_p = simulate_responses(phis, gammas, np.ascontiguousarray(f))
+    hom_v = hom_z / taus[:, None]  # position from unit start velocity (z0 = v0 / tau)
 
     az_bz = primitive.alpha_z * primitive.beta_z
     scaled = primitive.scaled
@@ -133,5 +164,16 @@ def response_bank(
     design = np.stack([g_col, p_col, v_col], axis=-1)
     offset = np.where(scaled, 0.0, force_p)
     return ResponseBank(
-        taus=taus, design=np.ascontiguousarray(design), offset=offset, dt=dt, phase0=phase0
+        taus=taus,
+        design=np.ascontiguousarray(design),
+        offset=offset,
+        dt=dt,
+        phase0=phase0,
+        step=step_p,
+        hom_p=hom_p,
+        hom_v=np.ascontiguousarray(hom_v),
+        force=force_p,
+        az_bz=float(az_bz),
+        scaled=np.asarray(scaled, dtype=bool),
+        delta_g=np.asarray(dg, dtype=float),
     )

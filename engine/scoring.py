@@ -31,11 +31,13 @@ scores as well as a whole right one.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.kernels import bank_tables, factor_tables, score_pieces, shared_sums
 from engine.response import ResponseBank
 
 FloatArray = NDArray[np.float64]
@@ -53,7 +55,6 @@ VELOCITY_PRIOR = 0.3
 OFFSET_COST = 2.0
 #: Smallest relative noise variance used when scoring with a primitive's learned noise.
 NOISE_FLOOR = 1e-4
-_LOG_2PIE = float(np.log(2 * np.pi * np.e))
 
 
 @dataclass(frozen=True)
@@ -99,6 +100,391 @@ def length_scale(y: FloatArray, dt: float, lag: float = 1.0) -> float:
     return a if a > 0 else 1.0
 
 
+@dataclass(frozen=True)
+class PieceTables:
+    """Data-independent prefix sums of a bank on each row's admissible lengths.
+
+    Row ``r`` may explain pieces of ``h`` samples with ``lo[r] <= h - 1 <= hi[r]`` (the
+    piece covers ``R_LO .. R_HI`` of the movement); entry ``start[r] + h - 1 - lo[r]``
+    of the tables holds the sums over the first ``h`` samples.
+
+    Attributes
+    ----------
+    lo, hi, start : ndarray of int, shape (n_rows,)
+    xx : ndarray, shape (total, n_dof, 6)
+        ``sum X X^T`` (upper triangle: 00 01 02 11 12 22).
+    xf : ndarray, shape (total, n_dof, 3)
+        ``sum X F``.
+    ff : ndarray, shape (total, n_dof)
+        ``sum F^2``.
+    """
+
+    lo: NDArray[np.int64]
+    hi: NDArray[np.int64]
+    start: NDArray[np.int64]
+    xx: FloatArray
+    xf: FloatArray
+    ff: FloatArray
+
+
+def admissible_windows(
+    bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """First and last admissible ``h - 1`` per row (``lo > hi`` where none is)."""
+    k = np.arange(bank.n_steps)
+    cover = bank.phase0[:, None] + bank.taus[:, None] * k[None, :] * bank.dt
+    ok = (cover >= r_lo) & (cover <= r_hi)
+    anyok = ok.any(axis=1)
+    lo = np.where(anyok, np.argmax(ok, axis=1), 1).astype(np.int64)
+    hi = np.where(anyok, bank.n_steps - 1 - np.argmax(ok[:, ::-1], axis=1), 0).astype(np.int64)
+    return lo, hi
+
+
+def piece_tables(bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI) -> PieceTables:
+    """Prefix sums of ``X X^T``, ``X F`` and ``F^2`` of ``bank`` on the admissible rows."""
+    lo, hi = admissible_windows(bank, r_lo, r_hi)
+    count = np.maximum(hi - lo + 1, 0)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    xx, xf, ff = bank_tables(
+        bank.design, np.ascontiguousarray(bank.offset), lo, hi, start, int(count.sum())
+    )
+    return PieceTables(lo, hi, start, xx, xf, ff)
+
+
+@dataclass(frozen=True)
+class StackEntry:
+    """What a :class:`BankStack` keeps of one primitive's bank (no design matrix).
+
+    ``taus``, ``phase0``, ``dt``, ``n_steps``, ``step``, ``hom_p`` and ``hom_v`` describe
+    the grid and are shared by every primitive with the same gains; ``force``, the
+    tables and ``az_bz``, ``scaled``, ``delta_g`` are the primitive's own (see
+    :class:`~engine.response.ResponseBank` and :class:`PieceTables`).
+    """
+
+    taus: FloatArray
+    phase0: FloatArray
+    dt: float
+    n_steps: int
+    step: FloatArray
+    hom_p: FloatArray
+    hom_v: FloatArray
+    force: FloatArray
+    tables: PieceTables
+    az_bz: float
+    scaled: NDArray[np.bool_]
+    delta_g: FloatArray
+
+    @property
+    def nbytes(self) -> int:
+        t = self.tables
+        arrays = (self.step, self.hom_p, self.hom_v, self.force, t.xx, t.xf, t.ff)
+        return int(sum(a.nbytes for a in arrays))
+
+
+def stack_entry(bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI) -> StackEntry:
+    """The tables and responses of ``bank`` a :class:`BankStack` needs."""
+    return StackEntry(
+        taus=bank.taus,
+        phase0=bank.phase0,
+        dt=bank.dt,
+        n_steps=bank.n_steps,
+        step=bank.step,
+        hom_p=bank.hom_p,
+        hom_v=bank.hom_v,
+        force=bank.force,
+        tables=piece_tables(bank, r_lo, r_hi),
+        az_bz=bank.az_bz,
+        scaled=bank.scaled,
+        delta_g=bank.delta_g,
+    )
+
+
+class BankStack:
+    """The banks of several primitives on one grid, stacked for one compiled pass.
+
+    All entries must share ``taus``, ``phase0``, ``dt``, ``n_steps`` and the gains
+    (``alpha_z``, ``beta_z``): their ``step``, ``hom_p`` and ``hom_v`` are then equal, so
+    their products with the data are computed once per piece start for all of them.
+    """
+
+    #: Per-primitive arrays, stacked along a new first axis for the kernel.
+    _FIELDS = (
+        "force",
+        "xx",
+        "factors",
+        "xf",
+        "ff",
+        "az_bz",
+        "scaled",
+        "dg",
+        "noise",
+        "anchored",
+        "anchor",
+    )
+
+    def __init__(self, entry: StackEntry, *, learned: bool = True) -> None:
+        #: Score with each primitive's learned noise and the start-state prior (else with
+        #: the maximum-likelihood noise and no prior); every entry then needs its noise.
+        self.learned = learned
+        self.taus = entry.taus
+        self.phase0 = entry.phase0
+        self.dt = entry.dt
+        self.n_steps = entry.n_steps
+        _, first, base = np.unique(entry.taus, return_index=True, return_inverse=True)
+        self.base = base.astype(np.int64)
+        self.step = np.ascontiguousarray(entry.step[first])
+        self.hom_p = np.ascontiguousarray(entry.hom_p[first])
+        self.hom_v = np.ascontiguousarray(entry.hom_v[first])
+        t = entry.tables
+        self.lo, self.hi, self.start = t.lo, t.hi, t.start
+        count = np.maximum(self.hi - self.lo + 1, 0)
+        # samples any row of each base tau needs
+        self.klim = np.zeros(self.step.shape[0], dtype=np.int64)
+        np.maximum.at(self.klim, self.base, np.where(count > 0, self.hi + 1, 0))
+        self.n_dof = entry.force.shape[2]
+        self._parts: dict[str, list[np.ndarray]] = {name: [] for name in self._FIELDS}
+        self._stacked: dict[str, np.ndarray] | None = None
+        self._template = entry
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The per-primitive arrays stacked (computed once after each append)."""
+        if self._stacked is None:
+            self._stacked = {k: np.stack(v) for k, v in self._parts.items()}
+        return self._stacked
+
+    def __len__(self) -> int:
+        return len(self._parts["force"])
+
+    def compatible(self, entry: StackEntry) -> bool:
+        """Whether ``entry`` is on this stack's grid with the same shared responses."""
+        t = self._template
+        return (
+            entry.dt == t.dt
+            and entry.n_steps == t.n_steps
+            and np.array_equal(entry.taus, t.taus)
+            and np.array_equal(entry.phase0, t.phase0)
+            and np.array_equal(entry.tables.lo, t.tables.lo)
+            and np.array_equal(entry.tables.hi, t.tables.hi)
+            and np.array_equal(entry.step, t.step)
+            and np.array_equal(entry.hom_p, t.hom_p)
+            and np.array_equal(entry.hom_v, t.hom_v)
+        )
+
+    def append(
+        self,
+        entry: StackEntry,
+        *,
+        noise: FloatArray | None = None,
+        anchored: NDArray[np.bool_] | None = None,
+        anchor: FloatArray | None = None,
+    ) -> None:
+        """Add one primitive (with its learned noise and ``delta_g`` prior)."""
+        if not self.compatible(entry):
+            raise ValueError("the bank is not on this stack's grid")
+        if self.learned and noise is None:
+            raise ValueError("a stack scoring with learned noise needs each primitive's noise")
+        n_dof = self.n_dof
+        nz = np.ones(n_dof) if noise is None else np.maximum(noise, NOISE_FLOOR)
+        anc = np.zeros(n_dof, dtype=bool) if anchored is None else np.asarray(anchored, bool)
+        m = np.zeros(n_dof) if anchor is None else np.where(anc, anchor, 0.0)
+        t = entry.tables
+        factors = factor_tables(
+            t.xx, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _CONSTS
+        )
+        values = {
+            "force": np.ascontiguousarray(entry.force.transpose(0, 2, 1)),
+            "xx": entry.tables.xx,
+            "factors": factors,
+            "xf": entry.tables.xf,
+            "ff": entry.tables.ff,
+            "az_bz": np.float64(entry.az_bz),
+            "scaled": entry.scaled,
+            "dg": entry.delta_g,
+            "noise": nz,
+            "anchored": anc,
+            "anchor": m,
+        }
+        for k, v in values.items():
+            self._parts[k].append(v)
+        self._stacked = None
+
+
+@dataclass(frozen=True)
+class StackFits:
+    """Best fits of every primitive of a stack; arrays of shape (n_prim, n_ends, ...)."""
+
+    score: FloatArray
+    row: NDArray[np.int64]
+    theta: FloatArray
+    misfit: FloatArray
+
+
+_CONSTS = np.array([START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST])
+
+#: Starts scored together by one kernel call (bounds the shared sums' memory).
+START_BATCH = 16
+
+
+def fit_stack_starts(
+    stack: BankStack,
+    y: FloatArray,
+    starts: Sequence[int],
+    lengths: Sequence[NDArray[np.int64]],
+    scale: float,
+    *,
+    velocities: FloatArray | None = None,
+    p_from: int = 0,
+) -> list[StackFits]:
+    """Fit every primitive of ``stack`` to ``y[a : a + h]`` for many starts ``a``.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, n_dof)
+        The whole recording.
+    starts : sequence of int
+        First sample of each group of pieces.
+    lengths : sequence of int arrays
+        Piece lengths per start (any order, repeats allowed).
+    velocities : ndarray, shape (n, n_dof), optional
+        Observed velocity at every sample (the prior mean of ``v0``; zero if omitted).
+    p_from : int
+        Primitives before it are not scored (their rows stay at -inf).
+
+    Returns
+    -------
+    list of StackFits
+        One per start, arrays of shape (n_prim, n_ends_of_that_start, ...).
+    """
+    out: list[StackFits] = []
+    for c in range(0, len(starts), START_BATCH):
+        out.extend(
+            _fit_batch(
+                stack,
+                y,
+                list(starts[c : c + START_BATCH]),
+                list(lengths[c : c + START_BATCH]),
+                scale,
+                velocities,
+                p_from,
+            )
+        )
+    return out
+
+
+def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[StackFits]:
+    n_prim, n_dof = len(stack), y.shape[1]
+    uniq, inverse = [], []
+    for lens in lengths:
+        u, inv = np.unique(np.asarray(lens, dtype=np.int64), return_inverse=True)
+        uniq.append(u)
+        inverse.append(inv)
+    n_s = len(starts)
+    n_ends = np.array([u.shape[0] for u in uniq], dtype=np.int64)
+    width = max(1, int(n_ends.max(initial=0)))
+    n_max = max([int(u[-1]) for u in uniq if u.shape[0]], default=1)
+    if n_max > stack.n_steps:
+        raise ValueError(f"pieces of {n_max} samples exceed the bank's {stack.n_steps} steps")
+    lens_arr = np.zeros((n_s, width), dtype=np.int64)
+    ext = np.ones((n_s, width))
+    yt = np.zeros((n_s, n_dof, n_max))
+    y2 = np.zeros((n_s, n_max, n_dof))
+    vm = np.zeros((n_s, n_dof))
+    shared = np.empty((n_s, stack.step.shape[0], n_max, n_dof, 3))
+    origins = np.zeros((n_s, n_dof))
+    for i, (a, u) in enumerate(zip(starts, uniq, strict=True)):
+        if u.shape[0] == 0:
+            continue
+        m = int(u[-1])
+        if a < 0 or a + m > y.shape[0]:
+            raise ValueError(f"pieces from sample {a} of {m} samples leave the recording")
+        # Work relative to the first sample: G + P = 1, so shifting y shifts g and p0
+        # only, and the small ridge then does not depend on where the piece sits.
+        origins[i] = y[a]
+        rel = np.asarray(y[a : a + m], dtype=float) - origins[i]
+        lens_arr[i, : u.shape[0]] = u
+        ext[i, : u.shape[0]] = piece_extent(rel)[u - 1]
+        yt[i, :, :m] = rel.T
+        y2[i, :m] = np.cumsum(rel * rel, axis=0)
+        if velocities is not None:
+            vm[i] = velocities[a]
+        shared_sums(stack.step, stack.hom_p, stack.hom_v, rel, np.minimum(stack.klim, m), shared[i])
+    score = np.full((n_s, n_prim, width), -np.inf)
+    row = np.zeros((n_s, n_prim, width), dtype=np.int64)
+    theta = np.zeros((n_s, n_prim, width, n_dof, 3))
+    misfit = np.full((n_s, n_prim, width), np.inf)
+    if n_prim > p_from:
+        arr = stack.arrays()
+        score_pieces(
+            yt,
+            y2,
+            lens_arr,
+            n_ends,
+            ext,
+            vm,
+            float(scale),
+            float((FLOOR_RATIO * scale) ** 2),
+            bool(stack.learned),
+            stack.taus,
+            stack.phase0,
+            float(stack.dt),
+            stack.base,
+            stack.lo,
+            stack.hi,
+            stack.start,
+            shared,
+            arr["force"],
+            arr["xx"],
+            arr["factors"],
+            arr["xf"],
+            arr["ff"],
+            arr["az_bz"],
+            arr["scaled"],
+            arr["dg"],
+            arr["noise"],
+            arr["anchored"],
+            arr["anchor"],
+            _CONSTS,
+            int(p_from),
+            score,
+            row,
+            theta,
+            misfit,
+        )
+    fits = []
+    for i, inv in enumerate(inverse):
+        th = theta[i][:, inv]
+        th[p_from:, :, :, 0] += origins[i]
+        th[p_from:, :, :, 1] += origins[i]
+        fits.append(StackFits(score[i][:, inv], row[i][:, inv], th, misfit[i][:, inv]))
+    return fits
+
+
+def fit_stack_ends(
+    stack: BankStack,
+    y: FloatArray,
+    lengths: NDArray[np.int64],
+    scale: float,
+    *,
+    start_velocity: FloatArray | None = None,
+    p_from: int = 0,
+) -> StackFits:
+    """Fit every primitive of ``stack`` (from ``p_from`` on) to ``y[:h]`` per ``h``.
+
+    See :func:`fit_piece_ends` for the model and :func:`fit_stack_starts` for many
+    starts at once.
+    """
+    velocities = None if start_velocity is None else np.asarray(start_velocity, float)[None]
+    return fit_stack_starts(
+        stack,
+        y,
+        [0],
+        [np.asarray(lengths, dtype=np.int64)],
+        scale,
+        velocities=velocities,
+        p_from=p_from,
+    )[0]
+
+
 def fit_piece_ends(
     bank: ResponseBank,
     y: FloatArray,
@@ -113,6 +499,10 @@ def fit_piece_ends(
     r_hi: float = R_HI,
 ) -> PieceFits:
     """Fit the primitive behind ``bank`` to ``y[:h]`` for every ``h`` in ``lengths``.
+
+    For each ``tau`` row the goal, start and start velocity of every DOF follow from
+    least squares; the best admissible row per piece is returned. Ends where no row is
+    admissible get score -inf, misfit inf and theta 0.
 
     Parameters
     ----------
@@ -138,112 +528,19 @@ def fit_piece_ends(
         Observed velocity at the piece's first sample (units per second).
     """
     lengths = np.asarray(lengths, dtype=np.int64)
-    n_ends = lengths.shape[0]
-    n_dof = y.shape[1]
-    if n_ends == 0:
-        return PieceFits(
-            lengths, np.empty(0), np.empty(0), np.empty((0, n_dof, 3)), np.empty(0), np.empty(0)
-        )
-    L = int(lengths.max())
-    # Work relative to the first sample: G + P = 1, so shifting y shifts g and p0 only,
-    # and the small ridge below then does not depend on where the piece sits in space.
-    origin = np.asarray(y[0], dtype=float)
-    y = y - origin
-    X = bank.design[:, :L]  # (n_tau, L, dof, 3)
-    t = y[None, :L, :] - bank.offset[:, :L]  # (n_tau, L, dof)
-    idx = lengths - 1
-    sxx = np.cumsum(X[..., :, None] * X[..., None, :], axis=1)[:, idx]  # (n_tau, n_ends, dof, 3, 3)
-    sxy = np.cumsum(X * t[..., None], axis=1)[:, idx]  # (n_tau, n_ends, dof, 3)
-    syy = np.cumsum(t * t, axis=1)[:, idx]  # (n_tau, n_ends, dof)
-    sxx = sxx + 1e-9 * np.trace(sxx, axis1=-2, axis2=-1)[..., None, None] * np.eye(3)
-    # fraction of the movement covered by the end of the piece (n_tau, n_ends)
-    cover = bank.phase0[:, None] + bank.taus[:, None] * (lengths[None, :] - 1) * bank.dt
-    if noise is None:
-        theta = np.linalg.solve(sxx, sxy[..., None])[..., 0]
-        sse = np.maximum(syy - np.einsum("...i,...i->...", sxy, theta), 0.0)
-        r = sse / lengths[None, :, None]
-        floor = (FLOOR_RATIO * scale) ** 2
-        score = -0.5 * (np.log((r + floor) / scale**2) + _LOG_2PIE).mean(axis=-1)
-        misfit = np.full(score.shape, np.nan)
-    else:
-        noise = np.maximum(noise, NOISE_FLOOR)
-        ext = piece_extent(y[:L])[idx]  # (n_ends,)
-        var = noise[None, :] * ext[:, None] ** 2  # (n_ends, dof)
-        lam, b, q = _start_prior(
-            y[0], start_velocity, noise, anchored, anchor, cover, bank.taus, lengths, bank.dt
-        )
-        sxx = sxx + lam
-        sxy = sxy + b
-        syy = syy + q
-        theta = np.linalg.solve(sxx, sxy[..., None])[..., 0]
-        sse = np.maximum(syy - np.einsum("...i,...i->...", sxy, theta), 0.0)
-        chi = sse / (lengths[None, :, None] * var[None])
-        misfit = chi.mean(axis=-1)
-        score = -0.5 * (np.log(2 * np.pi * var / scale**2)[None] + chi).mean(axis=-1)
-    admissible = (cover >= r_lo) & (cover <= r_hi)
-    if np.any(bank.phase0 > 0):
-        # Starting part-way into a movement costs OFFSET_COST * phase0 score-seconds, so a
-        # primitive cannot cheaply explain the tail of some other movement.
-        score = score - OFFSET_COST * bank.phase0[:, None] / ((lengths[None, :] - 1) * bank.dt)
-    score = np.where(admissible, score, -np.inf)
-    best = np.argmax(score, axis=0)
-    cols = np.arange(n_ends)
-    theta = theta[best, cols]
-    theta[..., 0] += origin
-    theta[..., 1] += origin
+    entry = stack_entry(bank, r_lo, r_hi)
+    stack = BankStack(entry, learned=noise is not None)
+    stack.append(entry, noise=noise, anchored=anchored, anchor=anchor)
+    fits = fit_stack_ends(stack, y, lengths, scale, start_velocity=start_velocity)
+    row = fits.row[0]
     return PieceFits(
         lengths=lengths,
-        score=score[best, cols],
-        tau=bank.taus[best],
-        theta=theta,
-        misfit=misfit[best, cols],
-        phase0=bank.phase0[best],
+        score=fits.score[0],
+        tau=bank.taus[row],
+        theta=fits.theta[0],
+        misfit=fits.misfit[0],
+        phase0=bank.phase0[row],
     )
-
-
-def _start_prior(
-    y0: FloatArray,
-    v0: FloatArray | None,
-    noise: FloatArray,
-    anchored: NDArray[np.bool_] | None,
-    anchor: FloatArray | None,
-    cover: FloatArray,
-    taus: FloatArray,
-    lengths: NDArray[np.int64],
-    dt: float,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Prior precision, precision-weighted mean and quadratic term, in residual units.
-
-    Each term ``w (c . theta - m)^2`` is the negative log prior times twice the noise
-    variance, so it adds to the sum of squared residuals. Returns arrays broadcastable
-    to (n_tau, n_ends, n_dof, 3, 3), (..., 3) and (...).
-    """
-    n_dof = y0.shape[0]
-    n_tau, n_ends = cover.shape
-    lam = np.zeros((n_tau, n_ends, n_dof, 3, 3))
-    b = np.zeros((n_tau, n_ends, n_dof, 3))
-    q = np.zeros((n_tau, n_ends, n_dof))
-    # p0 close to the first sample: as strong as START_WEIGHT observations of it.
-    lam[..., 1, 1] += START_WEIGHT
-    b[..., 1] += START_WEIGHT * y0
-    q += START_WEIGHT * y0**2
-    # v0 close to the observed start velocity, sd VELOCITY_PRIOR * extent / duration;
-    # in residual units the weight is noise * duration^2 / VELOCITY_PRIOR^2.
-    vm = np.zeros(n_dof) if v0 is None else np.asarray(v0, dtype=float)
-    duration = (1.0 / taus)[:, None, None]
-    wv = noise[None, None, :] * duration**2 / VELOCITY_PRIOR**2
-    wv = np.broadcast_to(wv, (n_tau, n_ends, n_dof))
-    lam[..., 2, 2] += wv
-    b[..., 2] += wv * vm
-    q += wv * vm**2
-    if anchored is not None and np.any(anchored):
-        c = np.array([1.0, -1.0, 0.0])
-        w = np.where(anchored, noise / GOAL_PRIOR**2, 0.0)
-        m = np.zeros(n_dof) if anchor is None else np.where(anchored, anchor, 0.0)
-        lam += w[:, None, None] * np.outer(c, c)
-        b += (w * m)[:, None] * c
-        q += w * m**2
-    return lam, b, q
 
 
 def piece_extent(y: FloatArray) -> FloatArray:

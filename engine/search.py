@@ -104,10 +104,13 @@ def global_search(
     best[0, 0] = 0.0
     back: list[list[tuple[int, int, Piece] | None]] = [[None, None] for _ in range(k)]
     n_dof = matcher.y.shape[1]
+    # Every piece's scores are independent of the programme: compute them in one pass.
+    edges = [_edges(nodes, i, params) for i in range(k - 1)]
+    matcher.match_many([(int(nodes[i]), nodes[js]) for i, js in enumerate(edges) if js.shape[0]])
     for i in range(k - 1):
         if not np.any(np.isfinite(best[i])):
             continue
-        js = _edges(nodes, i, params)
+        js = edges[i]
         if js.shape[0] == 0:
             continue
         pm = matcher.match(int(nodes[i]), nodes[js])

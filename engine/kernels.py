@@ -1,0 +1,547 @@
+"""Compiled inner loops of the engine (numba).
+
+Two loops dominate segmentation time and are written here as plain loops compiled by
+numba: the simulation of a primitive's unit responses on a ``tau`` grid
+(:func:`simulate_responses`, used by :mod:`engine.response`) and the running
+least-squares fit of ``(g, p0, v0)`` behind every piece score (:func:`shared_sums` and
+:func:`score_pieces`, used by :mod:`engine.scoring`). Each computes what its docstring
+states, equal to the numpy formulation up to rounding; the tests compare both with
+numpy references.
+
+Compiled functions are cached on disk (``cache=True``), so a process compiles them
+once per machine; set ``NUMBA_CACHE_DIR`` where the package directory is read-only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@njit(cache=True, nogil=True)
+def simulate_responses(
+    phis: FloatArray, gammas: FloatArray, f: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Free, step and forced responses of the discretised transformation system.
+
+    The state is ``s = (z, p)`` with ``s_{k+1} = Phi s_k + gamma u_k``.
+
+    Parameters
+    ----------
+    phis : ndarray, shape (n_tau, 2, 2)
+        One-step transitions per ``tau``.
+    gammas : ndarray, shape (n_tau, 2)
+        Input responses per ``tau``.
+    f : ndarray, shape (n_tau, n_steps, n_dof)
+        Forcing input per step and DOF.
+
+    Returns
+    -------
+    hom_p, hom_z : ndarray, shape (n_tau, n_steps)
+        Position after ``k`` steps from a unit start position / a unit start ``z``.
+    step_p : ndarray, shape (n_tau, n_steps)
+        Position after ``k`` steps of a unit constant input from rest at 0.
+    force_p : ndarray, shape (n_tau, n_steps, n_dof)
+        Position after ``k`` steps of the input ``f`` from rest at 0.
+    """
+    n_tau, n_steps, n_dof = f.shape
+    hom_p = np.zeros((n_tau, n_steps))
+    hom_z = np.zeros((n_tau, n_steps))
+    step_p = np.zeros((n_tau, n_steps))
+    force_p = np.zeros((n_tau, n_steps, n_dof))
+    fz = np.zeros(n_dof)
+    fp = np.zeros(n_dof)
+    for r in range(n_tau):
+        a00, a01 = phis[r, 0, 0], phis[r, 0, 1]
+        a10, a11 = phis[r, 1, 0], phis[r, 1, 1]
+        g0, g1 = gammas[r, 0], gammas[r, 1]
+        # Phi^k as columns: (hz_z, hz_p) from unit z; (hp_z, hp_p) from unit p
+        zz, pz = 1.0, 0.0
+        zp, pp = 0.0, 1.0
+        sz, sp = 0.0, 0.0
+        for d in range(n_dof):
+            fz[d] = 0.0
+            fp[d] = 0.0
+        hom_p[r, 0] = 1.0
+        for j in range(1, n_steps):
+            zz, pz = a00 * zz + a01 * pz, a10 * zz + a11 * pz
+            zp, pp = a00 * zp + a01 * pp, a10 * zp + a11 * pp
+            sz, sp = a00 * sz + a01 * sp + g0, a10 * sz + a11 * sp + g1
+            hom_p[r, j] = pp
+            hom_z[r, j] = pz
+            step_p[r, j] = sp
+            for d in range(n_dof):
+                u = f[r, j - 1, d]
+                fz[d], fp[d] = (
+                    a00 * fz[d] + a01 * fp[d] + g0 * u,
+                    a10 * fz[d] + a11 * fp[d] + g1 * u,
+                )
+                force_p[r, j, d] = fp[d]
+    return hom_p, hom_z, step_p, force_p
+
+
+@njit(cache=True, nogil=True)
+def _solve3(a: FloatArray, b: FloatArray, x: FloatArray) -> None:
+    """Solve the 3x3 system ``a x = b`` in place by LU with partial pivoting."""
+    for c in range(3):
+        p = c
+        big = abs(a[c, c])
+        for i in range(c + 1, 3):
+            if abs(a[i, c]) > big:
+                big = abs(a[i, c])
+                p = i
+        if p != c:
+            for j in range(3):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+            b[c], b[p] = b[p], b[c]
+        for i in range(c + 1, 3):
+            m = a[i, c] / a[c, c]
+            for j in range(c + 1, 3):
+                a[i, j] -= m * a[c, j]
+            b[i] -= m * b[c]
+    for i in range(2, -1, -1):
+        s = b[i]
+        for j in range(i + 1, 3):
+            s -= a[i, j] * x[j]
+        x[i] = s / a[i, i]
+
+
+@njit(cache=True, nogil=True)
+def shared_sums(
+    step: FloatArray,
+    hom_p: FloatArray,
+    hom_v: FloatArray,
+    y: FloatArray,
+    klim: NDArray[np.int64],
+    out: FloatArray,
+) -> None:
+    """Prefix sums of ``step * y``, ``hom_p * y`` and ``hom_v * y`` per ``tau``.
+
+    Parameters
+    ----------
+    step, hom_p, hom_v : ndarray, shape (n_base, n_steps)
+    y : ndarray, shape (L, n_dof)
+    klim : ndarray of int, shape (n_base,)
+        Number of samples to sum per row (at most ``L``); the rest is left unset.
+    out : ndarray, shape (n_base, L, n_dof, 3)
+        Filled: ``out[t, k, d]`` sums samples ``0 .. k``.
+    """
+    n_base = step.shape[0]
+    n_dof = y.shape[1]
+    for t in range(n_base):
+        for d in range(n_dof):
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            for k in range(klim[t]):
+                yk = y[k, d]
+                a0 += step[t, k] * yk
+                a1 += hom_p[t, k] * yk
+                a2 += hom_v[t, k] * yk
+                out[t, k, d, 0] = a0
+                out[t, k, d, 1] = a1
+                out[t, k, d, 2] = a2
+
+
+@njit(cache=True, nogil=True)
+def score_pieces(
+    yt: FloatArray,
+    y2: FloatArray,
+    lengths: NDArray[np.int64],
+    n_ends: NDArray[np.int64],
+    ext: FloatArray,
+    vm: FloatArray,
+    scale: float,
+    floor: float,
+    learned: bool,
+    taus: FloatArray,
+    phase0: FloatArray,
+    dt: float,
+    base: NDArray[np.int64],
+    lo: NDArray[np.int64],
+    hi: NDArray[np.int64],
+    start: NDArray[np.int64],
+    shared: FloatArray,
+    force: FloatArray,
+    xx: FloatArray,
+    factors: FloatArray,
+    xf: FloatArray,
+    ff: FloatArray,
+    az_bz: FloatArray,
+    scaled: NDArray[np.bool_],
+    dg: FloatArray,
+    noise: FloatArray,
+    anchored: NDArray[np.bool_],
+    anchor: FloatArray,
+    consts: FloatArray,
+    p_from: int,
+    out_score: FloatArray,
+    out_row: NDArray[np.int64],
+    out_theta: FloatArray,
+    out_misfit: FloatArray,
+) -> None:
+    """Best ``tau`` row of every primitive for every piece end, for several starts.
+
+    For row ``r`` and length ``h`` the normal equations of DOF ``d`` are
+    ``(Sxx + ridge + lam) theta = Sxy + b`` with ``Sxx = sum_k X_k X_k^T``,
+    ``Sxy = sum_k X_k (y_k - F_k)`` over the first ``h`` samples and
+    ``ridge = 1e-9 trace(Sxx) I``; the residual is ``Syy + q - (Sxy + b) . theta`` with
+    ``Syy = sum_k (y_k - F_k)^2``. The data-independent sums (``Sxx``, ``sum X F``,
+    ``sum F^2``) come from tables; ``sum X y`` is assembled from the primitive-independent
+    ``shared`` sums and one running sum of ``force * y`` per row. Starts are the inner
+    loop, so each row of ``force`` is read from memory once for all of them.
+
+    Parameters
+    ----------
+    yt : ndarray, shape (n_starts, n_dof, L)
+        The pieces relative to their first samples, transposed.
+    y2 : ndarray, shape (n_starts, L, n_dof)
+        Prefix sums of the pieces' squares.
+    lengths : ndarray of int, shape (n_starts, max_ends)
+        Ascending piece lengths per start (the first ``n_ends[s]`` are used).
+    n_ends : ndarray of int, shape (n_starts,)
+    ext : ndarray, shape (n_starts, max_ends)
+        Extent of each piece.
+    vm : ndarray, shape (n_starts, n_dof)
+        Observed start velocity (the prior mean of ``v0``).
+    taus, phase0 : ndarray, shape (n_rows,)
+    base : ndarray of int, shape (n_rows,)
+        Row of ``shared`` per row.
+    lo, hi, start : ndarray of int, shape (n_rows,)
+        Admissible ``h - 1`` per row and the row's offset into the tables.
+    shared : ndarray, shape (n_starts, n_base, L, n_dof, 3)
+        From :func:`shared_sums`.
+    force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
+    xx, xf, ff : ndarray, shapes (n_prim, total, n_dof, 6 | 3) and (n_prim, total, n_dof)
+    factors : ndarray, shape (n_prim, total, n_dof, 7)
+        From :func:`factor_tables`.
+    az_bz : ndarray, shape (n_prim,)
+    scaled, dg, noise, anchored, anchor : ndarray, shape (n_prim, n_dof)
+    consts : ndarray, shape (4,)
+        ``START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST``.
+    p_from : int
+        First primitive to score.
+    out_score, out_row, out_misfit : ndarray, shape (n_starts, n_prim, max_ends)
+    out_theta : ndarray, shape (n_starts, n_prim, max_ends, n_dof, 3)
+        Where no row is admissible: score -inf, row 0, misfit inf, theta 0.
+    """
+    n_prim = force.shape[0]
+    n_rows = taus.shape[0]
+    n_starts = yt.shape[0]
+    n_dof = yt.shape[1]
+    max_ends = lengths.shape[1]
+    start_weight = consts[0]
+    velocity_prior = consts[1]
+    goal_prior = consts[2]
+    offset_cost = consts[3]
+    log_2pie = np.log(2.0 * np.pi * np.e)
+    a = np.zeros((3, 3))
+    rhs = np.zeros(3)
+    th = np.zeros((n_dof, 3))
+    zs = np.zeros((n_dof, 3))
+    sf = np.zeros(n_dof)
+    log_var = np.zeros((n_starts, max_ends))
+    for p in range(p_from, n_prim):
+        for s in range(n_starts):
+            for e in range(n_ends[s]):
+                if learned:
+                    acc = 0.0
+                    for d in range(n_dof):
+                        v = noise[p, d] * ext[s, e] * ext[s, e]
+                        acc += np.log(2.0 * np.pi * v / (scale * scale))
+                    log_var[s, e] = acc
+                out_score[s, p, e] = -np.inf
+                out_row[s, p, e] = 0
+                out_misfit[s, p, e] = np.inf
+                for d in range(n_dof):
+                    for i in range(3):
+                        out_theta[s, p, e, d, i] = 0.0
+        for r in range(n_rows):
+            t = base[r]
+            tau = taus[r]
+            for s in range(n_starts):
+                # admissible ends of this row: lengths[s, e0 : e1]
+                e0 = 0
+                while e0 < n_ends[s] and lengths[s, e0] - 1 < lo[r]:
+                    e0 += 1
+                e1 = e0
+                while e1 < n_ends[s] and lengths[s, e1] - 1 <= hi[r]:
+                    e1 += 1
+                if e1 == e0:
+                    continue
+                for d in range(n_dof):
+                    sf[d] = 0.0
+                k0 = 0
+                for e in range(e0, e1):
+                    h = lengths[s, e]
+                    for d in range(n_dof):
+                        acc = sf[d]
+                        for j in range(k0, h):
+                            acc += force[p, r, d, j] * yt[s, d, j]
+                        sf[d] = acc
+                    k0 = h
+                    k = h - 1
+                    idx = start[r] + (k - lo[r])
+                    total = 0.0
+                    chi_sum = 0.0
+                    for d in range(n_dof):
+                        if scaled[p, d]:
+                            fg = sf[d] / dg[p, d]
+                            sfy = 0.0
+                        else:
+                            fg = 0.0
+                            sfy = sf[d]
+                        b0 = az_bz[p] * shared[s, t, k, d, 0] + fg - xf[p, idx, d, 0]
+                        b1 = shared[s, t, k, d, 1] - fg - xf[p, idx, d, 1]
+                        b2 = shared[s, t, k, d, 2] - xf[p, idx, d, 2]
+                        yy = y2[s, k, d] - 2.0 * sfy + ff[p, idx, d]
+                        var = 1.0
+                        if learned:
+                            nz = noise[p, d]
+                            var = nz * ext[s, e] * ext[s, e]
+                            duration = 1.0 / tau
+                            wv = nz * duration * duration / (velocity_prior * velocity_prior)
+                            b2 += wv * vm[s, d]
+                            yy += wv * vm[s, d] * vm[s, d]
+                            if anchored[p, d]:
+                                w = nz / (goal_prior * goal_prior)
+                                m = anchor[p, d]
+                                b0 += w * m
+                                b1 -= w * m
+                                yy += w * m * m
+                        c = factors[p, idx, d]
+                        if c[0] == 1.0:
+                            # A = L L^T (factored once per primitive): b . theta = |L^-1 b|^2;
+                            # theta itself is back-substituted only for a row that wins.
+                            z0 = b0 * c[4]
+                            z1 = (b1 - c[1] * z0) * c[5]
+                            z2 = (b2 - c[2] * z0 - c[3] * z1) * c[6]
+                            sse = yy - (z0 * z0 + z1 * z1 + z2 * z2)
+                            zs[d, 0] = z0
+                            zs[d, 1] = z1
+                            zs[d, 2] = z2
+                        else:  # nearly singular: pivoted elimination
+                            a00, a01, a02, a11, a12, a22 = _normal_matrix(
+                                xx[p],
+                                idx,
+                                d,
+                                1.0 / tau,
+                                noise[p, d],
+                                anchored[p, d],
+                                learned,
+                                start_weight,
+                                velocity_prior,
+                                goal_prior,
+                            )
+                            a[0, 0] = a00
+                            a[0, 1] = a01
+                            a[0, 2] = a02
+                            a[1, 0] = a01
+                            a[1, 1] = a11
+                            a[1, 2] = a12
+                            a[2, 0] = a02
+                            a[2, 1] = a12
+                            a[2, 2] = a22
+                            rhs[0] = b0
+                            rhs[1] = b1
+                            rhs[2] = b2
+                            _solve3(a, rhs, th[d])
+                            sse = yy - (b0 * th[d, 0] + b1 * th[d, 1] + b2 * th[d, 2])
+                        if sse < 0.0:
+                            sse = 0.0
+                        if learned:
+                            chi_sum += sse / (h * var)
+                        else:
+                            total += np.log((sse / h + floor) / (scale * scale)) + log_2pie
+                    if learned:
+                        total = log_var[s, e] + chi_sum
+                    score = -0.5 * (total / n_dof)
+                    if phase0[r] > 0.0:
+                        score -= offset_cost * phase0[r] / ((h - 1) * dt)
+                    if score > out_score[s, p, e]:
+                        out_score[s, p, e] = score
+                        out_row[s, p, e] = r
+                        out_misfit[s, p, e] = chi_sum / n_dof if learned else np.nan
+                        for d in range(n_dof):
+                            c = factors[p, idx, d]
+                            if c[0] == 1.0:
+                                t2 = zs[d, 2] * c[6]
+                                t1 = (zs[d, 1] - c[3] * t2) * c[5]
+                                t0 = (zs[d, 0] - c[1] * t1 - c[2] * t2) * c[4]
+                                out_theta[s, p, e, d, 0] = t0
+                                out_theta[s, p, e, d, 1] = t1
+                                out_theta[s, p, e, d, 2] = t2
+                            else:
+                                for i in range(3):
+                                    out_theta[s, p, e, d, i] = th[d, i]
+
+
+@njit(cache=True, nogil=True)
+def bank_tables(
+    design: FloatArray,
+    offset: FloatArray,
+    lo: NDArray[np.int64],
+    hi: NDArray[np.int64],
+    start: NDArray[np.int64],
+    total: int,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Prefix sums of ``X X^T``, ``X F`` and ``F^2`` on each row's window ``lo .. hi``.
+
+    Parameters
+    ----------
+    design : ndarray, shape (n_rows, n_steps, n_dof, 3)
+    offset : ndarray, shape (n_rows, n_steps, n_dof)
+    lo, hi, start : ndarray of int, shape (n_rows,)
+    total : int
+        Sum of the window sizes.
+
+    Returns
+    -------
+    xx : ndarray, shape (total, n_dof, 6)
+    xf : ndarray, shape (total, n_dof, 3)
+    ff : ndarray, shape (total, n_dof)
+    """
+    n_rows = design.shape[0]
+    n_dof = design.shape[2]
+    xx = np.empty((total, n_dof, 6))
+    xf = np.empty((total, n_dof, 3))
+    ff = np.empty((total, n_dof))
+    acc = np.zeros(10)
+    for r in range(n_rows):
+        if hi[r] < lo[r]:
+            continue
+        for d in range(n_dof):
+            for i in range(10):
+                acc[i] = 0.0
+            for k in range(hi[r] + 1):
+                x0 = design[r, k, d, 0]
+                x1 = design[r, k, d, 1]
+                x2 = design[r, k, d, 2]
+                f = offset[r, k, d]
+                acc[0] += x0 * x0
+                acc[1] += x0 * x1
+                acc[2] += x0 * x2
+                acc[3] += x1 * x1
+                acc[4] += x1 * x2
+                acc[5] += x2 * x2
+                acc[6] += x0 * f
+                acc[7] += x1 * f
+                acc[8] += x2 * f
+                acc[9] += f * f
+                if k >= lo[r]:
+                    j = start[r] + k - lo[r]
+                    for i in range(6):
+                        xx[j, d, i] = acc[i]
+                    for i in range(3):
+                        xf[j, d, i] = acc[6 + i]
+                    ff[j, d] = acc[9]
+    return xx, xf, ff
+
+
+@njit(cache=True, nogil=True)
+def factor_tables(
+    xx: FloatArray,
+    lo: NDArray[np.int64],
+    hi: NDArray[np.int64],
+    start: NDArray[np.int64],
+    taus: FloatArray,
+    noise: FloatArray,
+    anchored: NDArray[np.bool_],
+    learned: bool,
+    consts: FloatArray,
+) -> FloatArray:
+    """Cholesky factors of the normal matrices ``Sxx + ridge (+ prior)`` of every entry.
+
+    The matrices do not depend on the data (the start-state prior's precision depends
+    on ``tau`` and the primitive's noise only), so they are factored once per primitive.
+
+    Parameters
+    ----------
+    xx : ndarray, shape (total, n_dof, 6)
+        From :func:`bank_tables`.
+    lo, hi, start : ndarray of int, shape (n_rows,)
+    taus : ndarray, shape (n_rows,)
+    noise : ndarray, shape (n_dof,)
+    anchored : ndarray of bool, shape (n_dof,)
+    learned : bool
+        Include the prior's precision (scoring with the learned noise).
+    consts : ndarray, shape (4,)
+        ``START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST``.
+
+    Returns
+    -------
+    ndarray, shape (total, n_dof, 7)
+        ``ok, l10, l20, l21, 1/l00, 1/l11, 1/l22`` of ``A = L L^T``; ``ok = 0`` where the
+        matrix is too close to singular for the factor (the caller then eliminates).
+    """
+    total, n_dof = xx.shape[0], xx.shape[1]
+    out = np.zeros((total, n_dof, 7))
+    start_weight, velocity_prior, goal_prior = consts[0], consts[1], consts[2]
+    for r in range(lo.shape[0]):
+        duration = 1.0 / taus[r]
+        for k in range(lo[r], hi[r] + 1):
+            j = start[r] + k - lo[r]
+            for d in range(n_dof):
+                a00, a01, a02, a11, a12, a22 = _normal_matrix(
+                    xx,
+                    j,
+                    d,
+                    duration,
+                    noise[d],
+                    anchored[d],
+                    learned,
+                    start_weight,
+                    velocity_prior,
+                    goal_prior,
+                )
+                l00 = np.sqrt(a00) if a00 > 0.0 else 0.0
+                if l00 == 0.0:
+                    continue
+                l10 = a01 / l00
+                l20 = a02 / l00
+                q11 = a11 - l10 * l10
+                l11 = np.sqrt(q11) if q11 > 0.0 else 0.0
+                if not l11 > 1e-8 * l00:
+                    continue
+                l21 = (a12 - l20 * l10) / l11
+                q22 = a22 - l20 * l20 - l21 * l21
+                l22 = np.sqrt(q22) if q22 > 0.0 else 0.0
+                if not l22 > 1e-8 * l00:
+                    continue
+                out[j, d, 0] = 1.0
+                out[j, d, 1] = l10
+                out[j, d, 2] = l20
+                out[j, d, 3] = l21
+                out[j, d, 4] = 1.0 / l00
+                out[j, d, 5] = 1.0 / l11
+                out[j, d, 6] = 1.0 / l22
+    return out
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _normal_matrix(
+    xx, j, d, duration, nz, anchored, learned, start_weight, velocity_prior, goal_prior
+):
+    """Upper triangle of ``Sxx + 1e-9 trace(Sxx) I (+ prior precision)`` of one entry."""
+    a00 = xx[j, d, 0]
+    a01 = xx[j, d, 1]
+    a02 = xx[j, d, 2]
+    a11 = xx[j, d, 3]
+    a12 = xx[j, d, 4]
+    a22 = xx[j, d, 5]
+    ridge = 1e-9 * (a00 + a11 + a22)
+    a00 += ridge
+    a11 += ridge
+    a22 += ridge
+    if learned:
+        a11 += start_weight
+        a22 += nz * duration * duration / (velocity_prior * velocity_prior)
+        if anchored:
+            w = nz / (goal_prior * goal_prior)
+            a00 += w
+            a01 -= w
+            a11 += w
+    return a00, a01, a02, a11, a12, a22
