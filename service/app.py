@@ -1,11 +1,13 @@
 """The application factory: settings in, a FastAPI app out.
 
-The lifespan opens the SQLite store, the worker pool, the progress channel and the job
-runner (re-queueing unfinished jobs), seeds an empty database, and closes them all.
+The lifespan opens the SQLite store, the executor (the local worker pool or a Dask
+client), its progress channel and the job runner (re-queueing unfinished jobs), seeds
+an empty database, and closes them all.
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -15,9 +17,9 @@ from fastapi import FastAPI, Security
 from fastapi.openapi.utils import get_openapi
 
 from service.auth import ApiKeyMiddleware, bearer_scheme
+from service.executor import build_executor
 from service.handlers import install_exception_handlers
 from service.limits import UploadLimitMiddleware
-from service.pool import WorkerPool
 from service.problems import PROBLEM_MEDIA_TYPE
 from service.progress import ProgressHub
 from service.routes import health, libraries, primitives, recordings, segmentations
@@ -39,12 +41,16 @@ primitives and learn new ones. Errors are `application/problem+json` (RFC 9457).
 
 @asynccontextmanager
 async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-    """Open the store, pool, progress channel and runner; close them at shutdown."""
+    """Open the store, executor, progress channel and runner; close them at shutdown."""
     settings: Settings = app.state.settings
     store = Store(settings.db)
-    pool = WorkerPool(settings.workers)
+    try:
+        pool = await asyncio.to_thread(build_executor, settings)
+    except BaseException:
+        store.close()
+        raise
     progress = ProgressHub()
-    progress.start()
+    progress.start(pool.progress_channel())
     runner = JobRunner(
         store,
         pool,
@@ -52,6 +58,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         consumers=settings.workers,
         max_bytes=settings.max_upload_bytes,
         callback_secret=settings.callback_secret,
+        job_timeout=settings.job_timeout,
     )
     app.state.store, app.state.pool, app.state.runner = store, pool, runner
     try:
@@ -59,17 +66,19 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
             await seed_default_libraries(store, pool)
         await runner.start()
         logger.info(
-            "dmpseg %s ready: db=%s workers=%d auth=%s",
+            "dmpseg %s ready: db=%s executor=%s workers=%d job_timeout=%gs auth=%s",
             VERSION,
             settings.db,
+            settings.executor,
             settings.workers,
+            settings.job_timeout,
             "on" if settings.api_keys else "off",
         )
         yield
     finally:
         await runner.stop()
-        pool.shutdown()
         progress.stop()
+        pool.shutdown()
         store.close()
 
 

@@ -1,6 +1,6 @@
 """Bearer-key authentication (pure ASGI middleware) when ``DMPSEG_API_KEYS`` is set.
 
-Every path but ``/health`` and the page (``/`` and ``/static/...``, which must load
+Every path but ``/health``, ``/ready`` and the page (``/`` and ``/static/...``, which must load
 without a key so it can ask for one) needs ``Authorization: Bearer <key>``; keys are
 compared with :func:`hmac.compare_digest` and never logged. The check runs before the
 body is read.
@@ -19,7 +19,7 @@ from service.problems import make_problem
 #: Declares the scheme in OpenAPI; enforcement is :class:`ApiKeyMiddleware`.
 bearer_scheme = HTTPBearer(auto_error=False, description="An API key from DMPSEG_API_KEYS")
 
-OPEN_PATHS = frozenset({"/health", "/"})
+OPEN_PATHS = frozenset({"/health", "/ready", "/"})
 #: The page's own files: it must load without a key so it can ask for one.
 OPEN_PREFIXES = ("/static/",)
 
@@ -32,7 +32,7 @@ def key_is_valid(presented: str, keys: list[str]) -> bool:
 
 
 def _is_open(path: str) -> bool:
-    """Whether ``path`` is served without a key (health check, the page and its files)."""
+    """Whether ``path`` is served without a key (health and readiness, the page and its files)."""
     return path in OPEN_PATHS or path.startswith(OPEN_PREFIXES)
 
 

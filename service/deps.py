@@ -6,7 +6,7 @@ from typing import Annotated, Any
 
 from fastapi import Depends, Form, Path, Request
 
-from service.pool import WorkerPool
+from service.executor import Executor
 from service.runner import JobRunner
 from service.settings import Settings
 from service.store import LibraryRecord, Store
@@ -22,8 +22,8 @@ def get_store(request: Request) -> Store:
     return request.app.state.store
 
 
-def get_pool(request: Request) -> WorkerPool:
-    """The worker pool opened by the lifespan."""
+def get_pool(request: Request) -> Executor:
+    """The executor (local worker pool or Dask client) opened by the lifespan."""
     return request.app.state.pool
 
 
@@ -34,7 +34,7 @@ def get_runner(request: Request) -> JobRunner:
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StoreDep = Annotated[Store, Depends(get_store)]
-PoolDep = Annotated[WorkerPool, Depends(get_pool)]
+PoolDep = Annotated[Executor, Depends(get_pool)]
 RunnerDep = Annotated[JobRunner, Depends(get_runner)]
 
 

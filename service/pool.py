@@ -1,10 +1,21 @@
-"""A process pool that survives a dead worker.
+"""A local process pool that survives a dead worker and stops calls past their time limit.
 
-:class:`WorkerPool` wraps :class:`concurrent.futures.ProcessPoolExecutor`. When a worker
-dies (killed, out of memory, a segfault in a native library) the executor breaks and
-every pending call fails with :class:`BrokenProcessPool`; the pool is then rebuilt once
-per breakage and the call retried once. A call that breaks the pool twice raises
+:class:`WorkerPool` (the ``local`` :class:`service.executor.Executor`) holds one *slot*
+per worker: a :class:`concurrent.futures.ProcessPoolExecutor` of exactly one spawned
+process, running one call at a time. A standard pool of N processes breaks as a whole
+when one worker dies (every pending future fails with :class:`BrokenProcessPool`); with
+one executor per slot a death breaks only the slot whose call was running, so the
+other calls in flight finish undisturbed. The broken slot is rebuilt (a new process is
+spawned at once) and its call retried once; a second death raises
 :class:`WorkerCrashedError`.
+
+A call given a ``timeout`` that runs past it has its worker killed (a running call
+cannot be cancelled otherwise), the slot rebuilt, and :class:`JobTimeoutError` raised.
+
+Ready (``GET /ready``) means at least one slot has a live worker process. Workers are
+spawned when the pool is built and again right after a slot is rebuilt, so a live
+process is there before the first call; a worker that dies while idle is replaced when
+readiness is checked or at the slot's next call.
 
 Workers run BLAS and OpenMP single-threaded unless the environment says otherwise: the
 engine works on many small matrices, for which OpenBLAS threads only cost time (about 4x
@@ -19,11 +30,17 @@ import asyncio
 import logging
 import multiprocessing
 import os
-import threading
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from multiprocessing.context import BaseContext
+from multiprocessing.process import BaseProcess
 from typing import Any, TypeVar
+
+from service.executor import JobTimeoutError, Readiness, WorkerCrashedError
+from service.progress import ManagerChannel, ProgressChannel
+
+__all__ = ["BLAS_THREAD_VARS", "JobTimeoutError", "WorkerCrashedError", "WorkerPool"]
 
 logger = logging.getLogger(__name__)
 
@@ -32,84 +49,165 @@ T = TypeVar("T")
 #: Thread-count variables of OpenMP, OpenBLAS and MKL, set to "1" for workers by default.
 BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
+#: How long to wait for a killed worker to be reaped, in seconds.
+_REAP_SECONDS = 5.0
 
-class WorkerCrashedError(RuntimeError):
-    """A worker process died twice while running the same call."""
+
+def _worker_processes(executor: ProcessPoolExecutor) -> list[BaseProcess]:
+    """The worker processes of ``executor`` (private attribute; no public API before 3.14)."""
+    return list((getattr(executor, "_processes", None) or {}).values())
+
+
+class _Slot:
+    """One worker process in a single-process executor of its own."""
+
+    def __init__(self, index: int, context: BaseContext) -> None:
+        self.index = index
+        self._context = context
+        self.executor = self._spawn()
+
+    def _spawn(self) -> ProcessPoolExecutor:
+        for var in BLAS_THREAD_VARS:
+            os.environ.setdefault(var, "1")
+        executor = ProcessPoolExecutor(max_workers=1, mp_context=self._context)
+        executor.submit(os.getpid)  # start the process now, so readiness sees it
+        return executor
+
+    def alive(self) -> bool:
+        """Whether the slot's worker process is running."""
+        return any(process.is_alive() for process in _worker_processes(self.executor))
+
+    def submit(self, fn: Callable[..., T], *args: Any) -> Future[T]:
+        """Queue ``fn(*args)`` on this slot's process."""
+        return self.executor.submit(fn, *args)
+
+    def rebuild(self) -> None:
+        """Kill the worker (if still running), drop the executor, spawn a new one."""
+        self.kill()
+        self.executor = self._spawn()
+
+    def kill(self) -> None:
+        """End the worker now and reap it."""
+        processes = _worker_processes(self.executor)
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            if process.is_alive():
+                process.kill()
+        for process in processes:
+            process.join(timeout=_REAP_SECONDS)
+
+
+class _LimitReachedError(Exception):
+    """Internal: the wait for a call ran out (kept apart from a TimeoutError of the call)."""
+
+
+async def _wait_with_limit(future: Future[T], timeout: float | None) -> T:
+    """The result of ``future``; :class:`_LimitReachedError` if ``timeout`` s pass first."""
+    wrapped = asyncio.wrap_future(future)
+    try:
+        done, _ = await asyncio.wait({wrapped}, timeout=timeout)
+    except asyncio.CancelledError:
+        wrapped.cancel()
+        raise
+    if not done:
+        wrapped.cancel()
+        raise _LimitReachedError
+    return wrapped.result()
 
 
 class WorkerPool:
-    """A rebuildable process pool for CPU-bound calls on plain data.
+    """Worker processes for CPU-bound calls on plain data, one call per process at a time.
 
     Parameters
     ----------
     workers : int
-        Number of worker processes.
+        Number of worker processes (and of calls running at once).
     start_method : str
         ``"spawn"`` (default): workers do not inherit the server's threads or sockets.
     """
+
+    kind = "local"
 
     def __init__(self, workers: int, *, start_method: str = "spawn") -> None:
         if workers < 1:
             raise ValueError(f"workers must be at least 1, got {workers}")
         self.workers = workers
-        self._context = multiprocessing.get_context(start_method)
-        self._lock = threading.Lock()
-        self._generation = 0
-        self._executor: ProcessPoolExecutor | None = self._new_executor()
+        context = multiprocessing.get_context(start_method)
+        self._slots = [_Slot(i, context) for i in range(workers)]
+        self._idle: asyncio.Queue[_Slot] = asyncio.Queue()
+        for slot in self._slots:
+            self._idle.put_nowait(slot)
+        self._busy: set[int] = set()
+        self._closed = False
 
-    def _new_executor(self) -> ProcessPoolExecutor:
-        # Workers are spawned lazily (at submit, and again after a crash), so the limits
-        # stay in this process's environment rather than being set around creation.
-        for var in BLAS_THREAD_VARS:
-            os.environ.setdefault(var, "1")
-        return ProcessPoolExecutor(max_workers=self.workers, mp_context=self._context)
-
-    def _current(self) -> tuple[ProcessPoolExecutor, int]:
-        with self._lock:
-            if self._executor is None:
-                raise RuntimeError("the worker pool is shut down")
-            return self._executor, self._generation
-
-    def _rebuild(self, broken_generation: int) -> None:
-        """Replace the executor, unless another caller already replaced this generation."""
-        with self._lock:
-            if self._executor is None or self._generation != broken_generation:
-                return
-            logger.warning("a worker process died; rebuilding the pool of %d", self.workers)
-            self._executor.shutdown(wait=False, cancel_futures=True)
-            self._executor = self._new_executor()
-            self._generation += 1
-
-    async def run(self, fn: Callable[..., T], *args: Any) -> T:
+    async def run(self, fn: Callable[..., T], *args: Any, timeout: float | None = None) -> T:
         """Run ``fn(*args)`` in a worker without blocking the event loop.
 
-        ``fn`` must be a module-level function and ``args`` picklable. Raises
-        :class:`WorkerCrashedError` if the worker dies on the retry too.
+        ``fn`` must be a module-level function and ``args`` picklable. Waits for a free
+        worker first. Raises :class:`WorkerCrashedError` if the worker dies on the retry
+        too, :class:`JobTimeoutError` if the call runs past ``timeout`` seconds.
         """
-        for attempt in (1, 2):
-            executor, generation = self._current()
-            try:
-                return await asyncio.wrap_future(executor.submit(fn, *args))
-            except BrokenProcessPool as exc:
-                self._rebuild(generation)
-                if attempt == 2:
-                    raise WorkerCrashedError(
-                        f"a worker process died twice while running {fn.__name__}"
-                    ) from exc
-        raise AssertionError("unreachable")  # pragma: no cover
+        slot = await self._take()
+        try:
+            for attempt in (1, 2):
+                try:
+                    return await _wait_with_limit(slot.submit(fn, *args), timeout)
+                except BrokenProcessPool as exc:
+                    logger.warning("worker %d died running %s; respawning", slot.index, fn.__name__)
+                    slot.rebuild()
+                    if attempt == 2:
+                        raise WorkerCrashedError(
+                            f"a worker process died twice while running {fn.__name__}"
+                        ) from exc
+                except _LimitReachedError:
+                    logger.warning(
+                        "%s ran past %g s on worker %d; killing it",
+                        fn.__name__,
+                        timeout,
+                        slot.index,
+                    )
+                    slot.rebuild()
+                    raise JobTimeoutError(
+                        f"{fn.__name__} ran past its time limit of {timeout:g} s and was stopped",
+                        timeout=float(timeout or 0),
+                    ) from None
+            raise AssertionError("unreachable")  # pragma: no cover
+        finally:
+            self._release(slot)
+
+    async def _take(self) -> _Slot:
+        if self._closed:
+            raise RuntimeError("the worker pool is shut down")
+        slot = await self._idle.get()
+        self._busy.add(slot.index)
+        return slot
+
+    def _release(self, slot: _Slot) -> None:
+        self._busy.discard(slot.index)
+        self._idle.put_nowait(slot)
+
+    async def ready(self) -> Readiness:
+        """Ready when at least one worker process is alive; idle dead workers are respawned."""
+        if self._closed:
+            return Readiness(False, self.kind, 0, "the worker pool is shut down")
+        for slot in self._slots:
+            if slot.index not in self._busy and not slot.alive():
+                logger.warning("idle worker %d is not running; respawning", slot.index)
+                slot.rebuild()
+        alive = sum(slot.alive() for slot in self._slots)
+        detail = "" if alive else f"none of the {self.workers} worker processes is alive"
+        return Readiness(alive > 0, self.kind, alive, detail)
+
+    def progress_channel(self) -> ProgressChannel:
+        """A manager queue; its proxy pickles into spawned workers."""
+        return ManagerChannel()
 
     def shutdown(self) -> None:
-        """Stop the workers now: cancel queued calls and terminate running ones."""
-        with self._lock:
-            executor, self._executor = self._executor, None
-        if executor is None:
-            return
-        # ProcessPoolExecutor (before 3.14) cannot terminate busy workers; a running
-        # segmentation is re-queued at the next start, so end it instead of waiting.
-        processes = list((getattr(executor, "_processes", None) or {}).values())
-        executor.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            if process.is_alive():
-                process.terminate()
-        for process in processes:
-            process.join(timeout=5)
+        """Stop the workers now: cancel queued calls and kill running ones.
+
+        A running segmentation is re-queued at the next start, so it is ended rather
+        than waited for.
+        """
+        self._closed = True
+        for slot in self._slots:
+            slot.kill()

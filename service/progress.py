@@ -1,8 +1,13 @@
-"""Progress of running jobs, sent from workers through a ``Manager().Queue()``.
+"""Progress of running jobs, sent from workers through a channel of the executor.
 
 Workers put ``(job_id, fraction)`` pairs, throttled to steps of 1 %; a thread in the
-API process drains the queue into an in-memory map that ``GET /segmentations/{id}``
+API process drains the channel into an in-memory map that ``GET /segmentations/{id}``
 reads. Progress is not written to SQLite while a job runs (it becomes 1 when it ends).
+
+The channel belongs to the executor: the local pool uses a ``Manager().Queue()``
+(:class:`ManagerChannel`), the Dask executor a ``distributed.Queue`` on the scheduler
+(:class:`service.dask_executor.DaskQueueChannel`). A channel's ``sender`` is the
+picklable part that travels to workers inside a :class:`ProgressReporter`.
 """
 
 from __future__ import annotations
@@ -13,18 +18,67 @@ import multiprocessing
 import queue
 import threading
 from multiprocessing.managers import SyncManager
-from typing import Any
+from typing import Any, Protocol
 
 logger = logging.getLogger(__name__)
 
 _STOP = ("", -1.0)
 
+#: What a channel's ``get`` may raise once the channel is closing.
+CHANNEL_CLOSED_ERRORS: tuple[type[BaseException], ...] = (OSError, EOFError, queue.Empty)
+
+
+class ProgressSender(Protocol):
+    """The picklable end of a channel: ``put((job_id, fraction))``."""
+
+    def put(self, item: tuple[str, float]) -> Any:
+        """Send one progress pair."""
+        ...
+
+
+class ProgressChannel(Protocol):
+    """A queue from workers to the API process."""
+
+    @property
+    def sender(self) -> ProgressSender:
+        """The end sent to workers."""
+        ...
+
+    def get(self) -> tuple[str, float]:
+        """The next pair, blocking."""
+        ...
+
+    def close(self) -> None:
+        """Release the channel's resources."""
+        ...
+
+
+class ManagerChannel:
+    """A ``multiprocessing`` manager process holding one queue (local workers)."""
+
+    def __init__(self) -> None:
+        self._manager: SyncManager = multiprocessing.get_context("spawn").Manager()
+        self._queue: Any = self._manager.Queue()
+
+    @property
+    def sender(self) -> ProgressSender:
+        """The queue proxy; it pickles into spawned workers."""
+        return self._queue
+
+    def get(self) -> tuple[str, float]:
+        """The next pair."""
+        return self._queue.get()
+
+    def close(self) -> None:
+        """Stop the manager process."""
+        self._manager.shutdown()
+
 
 class ProgressReporter:
     """A picklable callable a worker calls with a fraction in [0, 1]."""
 
-    def __init__(self, channel: Any, job_id: str, *, step: float = 0.01) -> None:
-        self._channel = channel
+    def __init__(self, sender: ProgressSender, job_id: str, *, step: float = 0.01) -> None:
+        self._channel = sender
         self._job_id = job_id
         self._step = step
         self._last = -1.0
@@ -39,19 +93,17 @@ class ProgressReporter:
 
 
 class ProgressHub:
-    """Owns the manager process, the queue and the draining thread."""
+    """Drains a channel into an in-memory map of job progress."""
 
     def __init__(self) -> None:
-        self._manager: SyncManager | None = None
-        self._channel: Any = None
+        self._channel: ProgressChannel | None = None
         self._thread: threading.Thread | None = None
         self._values: dict[str, float] = {}
         self._lock = threading.Lock()
 
-    def start(self) -> None:
-        """Start the manager process and the draining thread."""
-        self._manager = multiprocessing.get_context("spawn").Manager()
-        self._channel = self._manager.Queue()
+    def start(self, channel: ProgressChannel | None = None) -> None:
+        """Start draining ``channel`` (default: a new :class:`ManagerChannel`)."""
+        self._channel = channel if channel is not None else ManagerChannel()
         self._thread = threading.Thread(target=self._drain, name="dmpseg-progress", daemon=True)
         self._thread.start()
 
@@ -61,7 +113,7 @@ class ProgressHub:
             return None
         with self._lock:
             self._values[job_id] = 0.0
-        return ProgressReporter(self._channel, job_id)
+        return ProgressReporter(self._channel.sender, job_id)
 
     def get(self, job_id: str) -> float | None:
         """Latest progress of a running job, if any arrived."""
@@ -74,10 +126,11 @@ class ProgressHub:
             self._values.pop(job_id, None)
 
     def _drain(self) -> None:
-        while True:
+        channel = self._channel
+        while channel is not None:
             try:
-                job_id, fraction = self._channel.get()
-            except (OSError, EOFError, queue.Empty):
+                job_id, fraction = channel.get()
+            except CHANNEL_CLOSED_ERRORS:
                 return
             if (job_id, fraction) == _STOP:
                 return
@@ -86,12 +139,12 @@ class ProgressHub:
                     self._values[job_id] = max(self._values[job_id], fraction)
 
     def stop(self) -> None:
-        """Stop the thread and the manager process."""
+        """Stop the thread and close the channel."""
         if self._channel is not None:
             with contextlib.suppress(OSError, EOFError):
-                self._channel.put(_STOP)
+                self._channel.sender.put(_STOP)
         if self._thread is not None:
             self._thread.join(timeout=5)
-        if self._manager is not None:
-            self._manager.shutdown()
-        self._manager = self._channel = self._thread = None
+        if self._channel is not None:
+            self._channel.close()
+        self._channel = self._thread = None

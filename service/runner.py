@@ -1,9 +1,13 @@
-"""Runs queued segmentation jobs on the worker pool, one consumer per worker.
+"""Runs queued segmentation jobs on the executor, one consumer per worker.
 
 Job ids wait in an :class:`asyncio.Queue`; each consumer marks a job running (recording
 the library version it uses), sends plain data to a worker, and writes the outcome, with
 any learned primitives, in one transaction. Jobs found queued or running at start-up
-(the server stopped before they ended) are queued again. A job that ends with a
+(the server stopped before they ended) are queued again. A job running past the time
+limit is stopped and fails with ``job-timeout``; one whose worker died twice fails with
+``worker-crashed``. Workers get plain data (the recording's bytes and a snapshot of the
+library's primitives) and return plain results, which only this process writes to
+SQLite. A job that ends with a
 ``callback_url`` is POSTed there in the background (:mod:`service.callbacks`).
 """
 
@@ -15,8 +19,8 @@ import logging
 
 from service import tasks
 from service.callbacks import CallbackSender
+from service.executor import Executor, JobTimeoutError, WorkerCrashedError
 from service.job_documents import job_resource
-from service.pool import WorkerCrashedError, WorkerPool
 from service.problems import make_problem
 from service.progress import ProgressHub
 from service.store import NotFoundError, Store
@@ -30,13 +34,15 @@ class JobRunner:
     def __init__(
         self,
         store: Store,
-        pool: WorkerPool,
+        pool: Executor,
         progress: ProgressHub,
         *,
         consumers: int,
         max_bytes: int,
         callback_secret: str = "",
+        job_timeout: float | None = None,
     ) -> None:
+        self._job_timeout = job_timeout
         self._max_bytes = max_bytes
         self._callbacks = CallbackSender(callback_secret)
         self._store = store
@@ -135,12 +141,18 @@ class JobRunner:
                 options,
                 library.dof,
                 self._progress.reporter(job_id),
+                timeout=self._job_timeout,
             )
         except WorkerCrashedError as exc:
             outcome = {
                 "ok": False,
                 "problem": make_problem(500, "worker-crashed", "Worker crashed", str(exc)),
             }
+        except JobTimeoutError as exc:
+            problem = make_problem(
+                504, "job-timeout", "Job timed out", str(exc), timeout=exc.timeout
+            )
+            outcome = {"ok": False, "problem": problem}
         if outcome["ok"]:
             await asyncio.to_thread(store.jobs.succeed, job_id, outcome)
         else:

@@ -45,6 +45,30 @@ class Health(BaseModel):
     version: str
 
 
+class Ready(BaseModel):
+    """Readiness: the database answers and the executor has a live worker."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "status": "ready",
+                    "version": "0.1.0",
+                    "database": "ok",
+                    "executor": "local",
+                    "workers": 2,
+                }
+            ]
+        }
+    )
+
+    status: Literal["ready"] = "ready"
+    version: str
+    database: Literal["ok"] = "ok"
+    executor: str = Field(description="`local` or `dask`")
+    workers: int = Field(description="Live worker processes (local) or Dask workers")
+
+
 # --- libraries -------------------------------------------------------------------------
 
 

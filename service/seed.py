@@ -13,7 +13,7 @@ import importlib.util
 import logging
 from typing import NamedTuple
 
-from service.pool import WorkerPool
+from service.executor import Executor
 from service.store import ConflictError, Store
 from service.tasks import Outcome, _guarded
 
@@ -58,7 +58,7 @@ def _available(module: str) -> bool:
         return False
 
 
-async def _seed_one(store: Store, pool: WorkerPool, spec: SeedLibrary) -> bool:
+async def _seed_one(store: Store, pool: Executor, spec: SeedLibrary) -> bool:
     if not _available(spec.module):
         logger.info("not seeding %s: %s is not available yet", spec.name, spec.module)
         return False
@@ -75,7 +75,7 @@ async def _seed_one(store: Store, pool: WorkerPool, spec: SeedLibrary) -> bool:
     return True
 
 
-async def seed_default_libraries(store: Store, pool: WorkerPool) -> list[str]:
+async def seed_default_libraries(store: Store, pool: Executor) -> list[str]:
     """On an empty database, create the default libraries; return the names created."""
     if await asyncio.to_thread(store.libraries.count):
         return []

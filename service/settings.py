@@ -7,11 +7,15 @@ Values come from keyword arguments (the CLI) or from ``DMPSEG_*`` environment va
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import Annotated
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+#: ``DMPSEG_EXECUTOR`` values other than ``local``: a Dask scheduler address.
+SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)(:\d{1,5})?$")
 
 
 def _default_workers() -> int:
@@ -38,6 +42,12 @@ class Settings(BaseSettings):
     callback_secret : str
         Key of the HMAC-SHA256 signature of job notifications sent to a ``callback_url``;
         empty refuses ``callback_url``. ``DMPSEG_CALLBACK_SECRET``.
+    job_timeout : float
+        Time limit of one segmentation job in seconds; a job running past it is stopped
+        and fails with the problem ``job-timeout``. ``DMPSEG_JOB_TIMEOUT``.
+    executor : str
+        ``local`` (a process pool of ``workers`` processes) or the address of a Dask
+        scheduler, ``tcp://host:port`` (needs ``dmpseg[dask]``). ``DMPSEG_EXECUTOR``.
     """
 
     model_config = SettingsConfigDict(env_prefix="DMPSEG_", extra="ignore")
@@ -48,6 +58,8 @@ class Settings(BaseSettings):
     api_keys: Annotated[list[str], NoDecode] = Field(default_factory=list, repr=False)
     seed_libraries: bool = True
     callback_secret: str = Field(default="", repr=False)
+    job_timeout: float = Field(default=600.0, gt=0, le=7 * 24 * 3600)
+    executor: str = "local"
 
     @field_validator("api_keys", mode="before")
     @classmethod
@@ -55,6 +67,18 @@ class Settings(BaseSettings):
         """Accept ``"k1,k2"`` as well as a list; drop blanks."""
         if isinstance(value, str):
             return [key.strip() for key in value.split(",") if key.strip()]
+        return value
+
+    @field_validator("executor")
+    @classmethod
+    def _check_executor(cls, value: str) -> str:
+        """``local`` or a scheduler address such as ``tcp://scheduler:8786``."""
+        value = value.strip()
+        if value != "local" and not SCHEDULER_ADDRESS.match(value):
+            raise ValueError(
+                f"executor must be 'local' or a Dask scheduler address like "
+                f"'tcp://scheduler:8786', got {value!r}"
+            )
         return value
 
     @property

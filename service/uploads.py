@@ -8,7 +8,7 @@ from typing import Any
 from fastapi import UploadFile
 
 from service import tasks
-from service.pool import WorkerCrashedError, WorkerPool
+from service.executor import Executor, WorkerCrashedError
 from service.problems import InvalidInputProblem, raise_problem
 from service.store import RecordingRecord, Store
 from service.store.recordings import sha256_hex
@@ -30,7 +30,7 @@ async def inspect_and_store(
     reader: dict[str, Any],
     *,
     store: Store,
-    pool: WorkerPool,
+    pool: Executor,
     max_bytes: int,
 ) -> RecordingRecord:
     """Inspect ``data`` in a worker (415/422 if unreadable) and store it with what was found."""
@@ -46,7 +46,7 @@ async def store_recording(
     reader: dict[str, Any],
     *,
     store: Store,
-    pool: WorkerPool,
+    pool: Executor,
     max_bytes: int,
 ) -> tuple[RecordingRecord, bool]:
     """Store ``data`` once per SHA-256; return the recording and whether it is new.
@@ -72,7 +72,7 @@ async def store_recording(
 
 
 async def _inspect(
-    data: bytes, reader: dict[str, Any], *, pool: WorkerPool, max_bytes: int
+    data: bytes, reader: dict[str, Any], *, pool: Executor, max_bytes: int
 ) -> dict[str, Any]:
     """What a worker finds in ``data``; raises the problem if it cannot be read."""
     try:

@@ -1,10 +1,22 @@
-"""``GET /health``: liveness, open without an API key."""
+"""``GET /health`` (liveness) and ``GET /ready`` (readiness), open without an API key.
+
+``/health`` answers as long as the process serves HTTP. ``/ready`` also checks that the
+database answers ``SELECT 1`` and that the executor has a live worker (a running local
+worker process, or a Dask scheduler that knows at least one worker); otherwise it
+answers 503 with a ``not-ready`` problem naming what is not ready.
+"""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+import asyncio
+import sqlite3
 
-from service.schemas import Health
+from fastapi import APIRouter, Request
+
+from service.executor import Executor
+from service.problems import ApiProblem
+from service.schemas import Health, Problem, Ready
+from service.store import Store
 from service.version import VERSION
 
 router = APIRouter(tags=["health"])
@@ -14,3 +26,40 @@ router = APIRouter(tags=["health"])
 def health() -> Health:
     """The service is up."""
     return Health(status="ok", version=VERSION)
+
+
+async def _database_problem(store: Store) -> str:
+    """Empty if the database answers, else what went wrong."""
+    try:
+        await asyncio.to_thread(store.ping)
+    except sqlite3.Error as exc:
+        return f"database: {exc}"
+    return ""
+
+
+@router.get(
+    "/ready",
+    response_model=Ready,
+    summary="Readiness: database and a live worker",
+    responses={503: {"model": Problem, "description": "The database or the executor is not ready"}},
+)
+async def ready(request: Request) -> Ready:
+    """The database answers and the executor has at least one live worker."""
+    store: Store = request.app.state.store
+    executor: Executor = request.app.state.pool
+    database = await _database_problem(store)
+    readiness = await executor.ready()
+    failures = [database] if database else []
+    if not readiness.ready:
+        failures.append(f"executor ({readiness.kind}): {readiness.detail}")
+    if failures:
+        raise ApiProblem(
+            "; ".join(failures),
+            status=503,
+            slug="not-ready",
+            title="Not ready",
+            database="ok" if not database else "failed",
+            executor=readiness.kind,
+            workers=readiness.workers,
+        )
+    return Ready(version=VERSION, executor=readiness.kind, workers=readiness.workers)

@@ -41,6 +41,11 @@ class Store:
         self.recordings = RecordingRepository(self.db)
         self.jobs = JobRepository(self.db)
 
+    def ping(self) -> None:
+        """Run ``SELECT 1``; raises :class:`sqlite3.Error` if the database cannot answer."""
+        with self.db.reading() as conn:
+            conn.execute("SELECT 1").fetchone()
+
     def close(self) -> None:
         """Close the connection."""
         self.db.close()

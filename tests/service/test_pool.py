@@ -1,13 +1,17 @@
-"""The worker pool: real processes, survives a dead worker, gives up after a second death."""
+"""The worker pool: real processes, survives a dead worker, gives up after a second death,
+stops a call past its time limit, and a death touches only the call that was running."""
 
 from __future__ import annotations
 
+import asyncio
 import os
+import signal
+import time
 from pathlib import Path
 
 import pytest
 
-from service.pool import BLAS_THREAD_VARS, WorkerCrashedError, WorkerPool
+from service.pool import BLAS_THREAD_VARS, JobTimeoutError, WorkerCrashedError, WorkerPool
 
 pytestmark = pytest.mark.anyio
 
@@ -39,6 +43,33 @@ def crash_once(marker: str) -> str:
 def always_crash() -> None:
     """Worker task: die every time."""
     os._exit(13)
+
+
+def sleep_and_mark(directory: str, name: str, seconds: float) -> tuple[str, int]:
+    """Worker task: write ``<name>.<attempt>.pid`` holding our pid, sleep, return both."""
+    attempt = len(list(Path(directory).glob(f"{name}.*.pid"))) + 1
+    (Path(directory) / f"{name}.{attempt}.pid").write_text(str(os.getpid()))
+    time.sleep(seconds)
+    return name, attempt
+
+
+async def _pid_of(directory: Path, name: str, attempt: int, timeout: float = 30.0) -> int:
+    """The pid a ``sleep_and_mark`` call wrote for ``attempt`` (waits for the file)."""
+    path = directory / f"{name}.{attempt}.pid"
+    deadline = time.monotonic() + timeout
+    while not (path.exists() and path.read_text()):
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"{path.name} was not written")
+        await asyncio.sleep(0.05)
+    return int(path.read_text())
+
+
+def _is_running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 async def test_calls_run_in_another_process() -> None:
@@ -80,6 +111,67 @@ async def test_call_that_kills_twice_raises_worker_crashed() -> None:
         assert await pool.run(square, 2) == 4
     finally:
         pool.shutdown()
+
+
+async def test_call_past_its_time_limit_is_stopped_and_the_next_call_runs(
+    tmp_path: Path,
+) -> None:
+    """A sleeping call past its limit raises JobTimeoutError quickly, its worker process is
+    gone, and the pool runs the next call and stays ready."""
+    pool = WorkerPool(1)
+    try:
+        started = time.monotonic()
+        with pytest.raises(JobTimeoutError, match="time limit of 1 s") as caught:
+            await pool.run(sleep_and_mark, str(tmp_path), "slow", 60.0, timeout=1.0)
+        assert time.monotonic() - started < 15
+        assert caught.value.timeout == 1.0
+        assert not _is_running(await _pid_of(tmp_path, "slow", 1))
+        assert await pool.run(square, 3, timeout=30.0) == 9
+        assert (await pool.ready()).ready
+    finally:
+        pool.shutdown()
+
+
+@pytest.mark.parametrize("kills", [1, 2])
+async def test_killing_one_busy_worker_leaves_the_other_call_running(
+    tmp_path: Path, kills: int
+) -> None:
+    """Two calls run at once on two workers; SIGKILL the worker of one (and of its retry):
+    the other returns from its first and only attempt; the killed one succeeds on its
+    retry after one kill and raises WorkerCrashedError after two."""
+    pool = WorkerPool(2)
+    try:
+        victim = asyncio.create_task(pool.run(sleep_and_mark, str(tmp_path), "victim", 3.0))
+        other = asyncio.create_task(pool.run(sleep_and_mark, str(tmp_path), "other", 3.0))
+        await _pid_of(tmp_path, "other", 1)
+        for attempt in range(1, kills + 1):
+            os.kill(await _pid_of(tmp_path, "victim", attempt), signal.SIGKILL)
+        assert await other == ("other", 1)
+        if kills == 1:
+            assert await victim == ("victim", 2)
+        else:
+            with pytest.raises(WorkerCrashedError, match="died twice"):
+                await victim
+        assert await pool.run(square, 4) == 16
+    finally:
+        pool.shutdown()
+
+
+async def test_ready_counts_live_workers_and_respawns_an_idle_dead_one() -> None:
+    """A new pool is ready with every worker alive; an idle worker killed from outside is
+    respawned by the readiness check; a shut-down pool is not ready."""
+    pool = WorkerPool(2)
+    try:
+        readiness = await pool.ready()
+        assert (readiness.ready, readiness.kind, readiness.workers) == (True, "local", 2)
+        os.kill(await pool.run(pid), signal.SIGKILL)
+        await asyncio.sleep(0.5)
+        assert (await pool.ready()).workers == 2
+        assert await pool.run(square, 5) == 25
+    finally:
+        pool.shutdown()
+    readiness = await pool.ready()
+    assert not readiness.ready and "shut down" in readiness.detail
 
 
 def test_zero_workers_is_refused() -> None:

@@ -1,0 +1,118 @@
+"""The interface the service runs CPU-bound calls through, and how it is chosen.
+
+An :class:`Executor` runs a module-level function on plain, picklable data somewhere
+else (a local worker process or a Dask worker) and returns its plain result; only the
+API process writes to SQLite. Two implementations:
+
+- :class:`service.pool.WorkerPool` (``DMPSEG_EXECUTOR=local``, the default): spawned
+  worker processes on this machine.
+- :class:`service.dask_executor.DaskExecutor` (``DMPSEG_EXECUTOR=tcp://host:port``):
+  ``distributed.Client(address).get_executor(pure=False)``, with Dask as the optional
+  extra ``dmpseg[dask]``.
+
+Errors every executor raises instead of its own::
+
+    ExecutorError (RuntimeError)
+    ├── WorkerCrashedError       the worker running a call died, on the retry too
+    ├── JobTimeoutError          a call ran past its time limit and was stopped
+    └── ExecutorUnavailableError the executor cannot be built (extra missing, no scheduler)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+
+if TYPE_CHECKING:
+    from service.progress import ProgressChannel
+    from service.settings import Settings
+
+T = TypeVar("T")
+
+
+class ExecutorError(RuntimeError):
+    """A call could not be run to its end by the executor."""
+
+
+class WorkerCrashedError(ExecutorError):
+    """A worker process died twice while running the same call."""
+
+
+class JobTimeoutError(ExecutorError):
+    """A call ran past its time limit; its worker was stopped (or its task cancelled).
+
+    Attributes
+    ----------
+    timeout : float
+        The limit that was exceeded, in seconds.
+    """
+
+    def __init__(self, message: str, *, timeout: float) -> None:
+        super().__init__(message)
+        self.timeout = timeout
+
+
+class ExecutorUnavailableError(ExecutorError):
+    """The executor named by the settings cannot be used (extra not installed, unreachable)."""
+
+
+@dataclass(frozen=True)
+class Readiness:
+    """Whether an executor can take work now.
+
+    Attributes
+    ----------
+    ready : bool
+        At least one live worker.
+    kind : str
+        ``"local"`` or ``"dask"``.
+    workers : int
+        Live workers (local processes, or workers the Dask scheduler knows).
+    detail : str
+        What is wrong when not ready (empty otherwise).
+    """
+
+    ready: bool
+    kind: str
+    workers: int
+    detail: str = ""
+
+
+class Executor(Protocol):
+    """Runs ``fn(*args)`` away from the event loop, on plain data."""
+
+    async def run(self, fn: Callable[..., T], *args: Any, timeout: float | None = None) -> T:
+        """The result of ``fn(*args)``.
+
+        Raises :class:`WorkerCrashedError` when the worker dies on the retry too and
+        :class:`JobTimeoutError` after ``timeout`` seconds (``None``: no limit).
+        """
+        ...
+
+    async def ready(self) -> Readiness:
+        """Whether a live worker can take a call now."""
+        ...
+
+    def progress_channel(self) -> ProgressChannel:
+        """A channel workers of this executor can send job progress through."""
+        ...
+
+    def shutdown(self) -> None:
+        """Stop: cancel queued calls and end running ones."""
+        ...
+
+
+def build_executor(settings: Settings) -> Executor:
+    """The executor ``settings.executor`` names: the local pool or a Dask scheduler.
+
+    Blocks while connecting to a Dask scheduler; raises :class:`ExecutorUnavailableError`
+    if ``distributed`` is not installed or the scheduler cannot be reached.
+    """
+    if settings.executor == "local":
+        from service.pool import WorkerPool
+
+        return WorkerPool(settings.workers)
+    from service.dask_executor import DaskExecutor
+
+    return DaskExecutor(settings.executor)
