@@ -1,5 +1,9 @@
 # dmpseg HTTP service: FastAPI + uvicorn on SQLite and a local process pool.
+# Build with --build-arg EXTRAS=dask for an image that also runs a Dask scheduler and
+# workers (docker-compose.yml), or serves with DMPSEG_EXECUTOR=tcp://scheduler:8786.
 FROM python:3.11-slim
+
+ARG EXTRAS=""
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
@@ -15,7 +19,7 @@ COPY pyproject.toml README.md ./
 COPY engine ./engine
 COPY service ./service
 COPY fixtures ./fixtures
-RUN pip install .
+RUN pip install ".${EXTRAS:+[$EXTRAS]}"
 
 USER dmpseg
 VOLUME ["/data"]

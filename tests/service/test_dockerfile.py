@@ -52,3 +52,36 @@ def test_runs_as_non_root_with_data_volume_and_healthcheck() -> None:
     assert '"/data"' in _instructions("VOLUME")[0]
     assert "HEALTHCHECK" in DOCKERFILE and "/health" in DOCKERFILE
     assert "curl" not in DOCKERFILE
+
+
+def test_dask_extra_can_be_built_into_the_image() -> None:
+    """The EXTRAS build argument installs a pyproject extra, and `dask` is one of them."""
+    assert _instructions("ARG") == ['EXTRAS=""']
+    assert 'pip install ".${EXTRAS:+[$EXTRAS]}"' in DOCKERFILE
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"
+    ]
+    assert any(dep.startswith("distributed") for dep in extras["dask"])
+
+
+def test_compose_runs_the_api_on_a_scheduler_and_two_workers() -> None:
+    """docker-compose.yml: api, scheduler and two workers from this Dockerfile with the dask
+    extra; the API's DMPSEG_EXECUTOR names the scheduler's port, which the settings accept."""
+    import yaml
+
+    from service.settings import Settings
+
+    compose = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+    services = compose["services"]
+    assert set(services) == {"api", "scheduler", "worker"}
+    for service in services.values():
+        assert service["build"] == {"context": ".", "args": {"EXTRAS": "dask"}}
+    scheduler, worker, api = services["scheduler"], services["worker"], services["api"]
+    assert scheduler["command"][:4] == ["dask", "scheduler", "--port", "8786"]
+    assert worker["command"][:3] == ["dask", "worker", "tcp://scheduler:8786"]
+    assert worker["deploy"]["replicas"] == 2
+    executor = api["environment"]["DMPSEG_EXECUTOR"]
+    assert executor == "tcp://scheduler:8786"
+    assert Settings(executor=executor).executor == executor
+    assert "command" not in api  # the image's CMD: dmpseg serve on /data
+    assert api["volumes"] == ["dmpseg-data:/data"]
