@@ -58,26 +58,37 @@ def _available(module: str) -> bool:
         return False
 
 
-async def _seed_one(store: Store, pool: Executor, spec: SeedLibrary) -> bool:
+async def _train_one(pool: Executor, spec: SeedLibrary) -> list[tuple[str, str, dict]] | None:
+    """The primitives of one default library as ``(name, origin, parameters)``, or None."""
     if not _available(spec.module):
         logger.info("not seeding %s: %s is not available yet", spec.name, spec.module)
-        return False
+        return None
     outcome = await pool.run(train_fixture_library, spec.module)
     if not outcome["ok"]:
         logger.warning("not seeding %s: %s", spec.name, outcome["problem"]["detail"])
-        return False
-    items = [(p["name"], "demonstrations", p["parameters"]) for p in outcome["primitives"]]
-    try:
-        await asyncio.to_thread(store.primitives.create_library_with, spec.name, spec.dof, items)
-    except ConflictError:
-        return False
-    logger.info("seeded library %s with %d primitives", spec.name, len(items))
-    return True
+        return None
+    return [(p["name"], "demonstrations", p["parameters"]) for p in outcome["primitives"]]
 
 
 async def seed_default_libraries(store: Store, pool: Executor) -> list[str]:
-    """On an empty database, create the default libraries; return the names created."""
+    """On an empty database, create the default libraries; return the names created.
+
+    They are trained first and written in one transaction, so a server killed while
+    seeding leaves an empty database (seeded again at the next start), never one library
+    of the two.
+    """
     if await asyncio.to_thread(store.libraries.count):
         return []
-    done = await asyncio.gather(*(_seed_one(store, pool, spec) for spec in SEED_LIBRARIES))
-    return [spec.name for spec, ok in zip(SEED_LIBRARIES, done, strict=True) if ok]
+    trained = await asyncio.gather(*(_train_one(pool, spec) for spec in SEED_LIBRARIES))
+    libraries = [
+        (spec.name, spec.dof, items)
+        for spec, items in zip(SEED_LIBRARIES, trained, strict=True)
+        if items is not None
+    ]
+    try:
+        await asyncio.to_thread(store.primitives.create_libraries_with, libraries)
+    except ConflictError:
+        return []
+    for name, _, items in libraries:
+        logger.info("seeded library %s with %d primitives", name, len(items))
+    return [name for name, _, _ in libraries]

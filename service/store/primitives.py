@@ -129,18 +129,28 @@ class PrimitiveRepository:
         self, library: str, dof: int, items: list[tuple[str, str, dict[str, Any]]]
     ) -> int:
         """Create a library and its primitives ``(name, origin, parameters)`` in one
-        transaction (seeding, ``dmpseg library import``); return the library id."""
+        transaction (``dmpseg library import``); return the library id."""
+        return self.create_libraries_with([(library, dof, items)])[0]
+
+    def create_libraries_with(
+        self, libraries: list[tuple[str, int, list[tuple[str, str, dict[str, Any]]]]]
+    ) -> list[int]:
+        """Create libraries ``(name, dof, items)`` with their primitives in one transaction
+        (seeding): all of them or, on a :class:`ConflictError`, none. Returns their ids."""
         now = utc_now()
+        ids = []
         with self._db.transaction() as conn:
-            try:
-                cursor = conn.execute(
-                    "INSERT INTO libraries (name, dof, version, created_at, updated_at)"
-                    " VALUES (?, ?, 1, ?, ?)",
-                    (library, dof, now, now),
-                )
-            except sqlite3.IntegrityError as exc:
-                raise ConflictError(f"a library named {library!r} already exists") from exc
-            library_id = int(cursor.lastrowid)
-            for name, origin, parameters in items:
-                insert_primitive(conn, library_id, name, origin, parameters)
-        return library_id
+            for library, dof, items in libraries:
+                try:
+                    cursor = conn.execute(
+                        "INSERT INTO libraries (name, dof, version, created_at, updated_at)"
+                        " VALUES (?, ?, 1, ?, ?)",
+                        (library, dof, now, now),
+                    )
+                except sqlite3.IntegrityError as exc:
+                    raise ConflictError(f"a library named {library!r} already exists") from exc
+                library_id = int(cursor.lastrowid)
+                for name, origin, parameters in items:
+                    insert_primitive(conn, library_id, name, origin, parameters)
+                ids.append(library_id)
+        return ids

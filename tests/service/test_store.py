@@ -139,3 +139,16 @@ def test_unknown_names_raise_not_found(store: Store) -> None:
         store.libraries.get("nope")
     with pytest.raises(NotFoundError):
         store.jobs.get("nope")
+
+
+def test_libraries_created_together_are_all_or_none(
+    store: Store, make_primitive: Callable[..., Primitive]
+) -> None:
+    """create_libraries_with writes every library or, when one name is taken, none."""
+    items = [("line", "demonstrations", make_primitive(2).to_dict())]
+    store.primitives.create_library_with("taken", 2, items)
+    with pytest.raises(ConflictError):
+        store.primitives.create_libraries_with([("fresh", 2, items), ("taken", 2, items)])
+    assert [lib.name for lib in store.libraries.list()] == ["taken"]
+    ids = store.primitives.create_libraries_with([("a", 2, items), ("b", 2, [])])
+    assert len(ids) == 2 and store.primitives.all("a")[0].name == "line"
