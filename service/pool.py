@@ -78,8 +78,13 @@ class _Slot:
         return any(process.is_alive() for process in _worker_processes(self.executor))
 
     def submit(self, fn: Callable[..., T], *args: Any) -> Future[T]:
-        """Queue ``fn(*args)`` on this slot's process."""
-        return self.executor.submit(fn, *args)
+        """Queue ``fn(*args)`` on this slot's process (respawned first if it died idle)."""
+        try:
+            return self.executor.submit(fn, *args)
+        except BrokenProcessPool:  # the worker died while idle: the call has not started
+            logger.warning("idle worker %d had died; respawning", self.index)
+            self.rebuild()
+            return self.executor.submit(fn, *args)
 
     def rebuild(self) -> None:
         """Kill the worker (if still running), drop the executor, spawn a new one."""

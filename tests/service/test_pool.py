@@ -174,6 +174,20 @@ async def test_ready_counts_live_workers_and_respawns_an_idle_dead_one() -> None
     assert not readiness.ready and "shut down" in readiness.detail
 
 
+async def test_worker_dead_while_idle_does_not_use_up_the_next_calls_retry(
+    tmp_path: Path,
+) -> None:
+    """The only worker is killed while idle; the next call, which kills its worker once,
+    still succeeds on its retry (the idle death was not counted against it)."""
+    pool = WorkerPool(1)
+    try:
+        os.kill(await pool.run(pid), signal.SIGKILL)
+        await asyncio.sleep(0.5)
+        assert await pool.run(crash_once, str(tmp_path / "marker")) == "survived"
+    finally:
+        pool.shutdown()
+
+
 def test_zero_workers_is_refused() -> None:
     """A pool needs at least one worker."""
     with pytest.raises(ValueError, match="at least 1"):
