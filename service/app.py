@@ -50,7 +50,12 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store.close()
         raise
     progress = ProgressHub()
-    progress.start(pool.progress_channel())
+    try:
+        progress.start(pool.progress_channel())
+    except BaseException:
+        pool.shutdown()
+        store.close()
+        raise
     runner = JobRunner(
         store,
         pool,
