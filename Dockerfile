@@ -21,7 +21,10 @@ COPY service ./service
 COPY fixtures ./fixtures
 RUN pip install ".${EXTRAS:+[$EXTRAS]}"
 
+# The engine's numba kernels are compiled once, here, into the user's cache.
+ENV NUMBA_CACHE_DIR=/home/dmpseg/.cache/numba
 USER dmpseg
+RUN python -c "import engine; print(f'kernels compiled in {engine.warm_up():.1f} s')"
 VOLUME ["/data"]
 EXPOSE 8000
 

@@ -30,6 +30,7 @@ from engine.reproduction import reproduce_segment, rollout
 from engine.result import Segment, SegmentationResult, SegmentOptions
 from engine.segmentation import segment
 from engine.training import train_primitive
+from engine.warmup import warm_up
 
 __all__ = [
     "EMResult",
@@ -59,4 +60,5 @@ __all__ = [
     "rts_smoother",
     "segment",
     "train_primitive",
+    "warm_up",
 ]

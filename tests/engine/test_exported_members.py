@@ -43,6 +43,7 @@ EXPECTED = {
     "rts_smoother",
     "segment",
     "train_primitive",
+    "warm_up",
 }
 
 PROBE = """

@@ -84,3 +84,14 @@ def test_compiled_scoring_equals_the_numpy_formulation(offset_bank, paper_sequen
     np.testing.assert_allclose(got.theta, want.theta, rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(got.misfit, want.misfit, rtol=1e-8, atol=1e-9)
     assert np.isfinite(got.score).sum() >= 3
+
+
+def test_warm_up_compiles_the_kernels_and_returns_its_duration():
+    """warm_up runs every kernel once (so a fresh worker does not pay it on a job)."""
+    from engine.kernels import bank_tables, factor_tables, score_pieces, shared_sums
+    from engine.warmup import warm_up
+
+    seconds = warm_up()
+    assert seconds >= 0.0
+    for kernel in (bank_tables, factor_tables, score_pieces, shared_sums):
+        assert kernel.signatures, f"{kernel.py_func.__name__} was not compiled"

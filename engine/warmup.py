@@ -1,0 +1,43 @@
+"""Compile the engine's numba kernels ahead of the first segmentation.
+
+The kernels in :mod:`engine.kernels` are compiled on first use (about 4 s) and cached on
+disk; :func:`warm_up` triggers that on a tiny synthetic primitive, so a container image
+or a worker process can pay it before the first job arrives.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from engine.primitive import Primitive
+from engine.response import response_bank
+from engine.scoring import fit_piece_ends, tau_grid
+
+
+def warm_up() -> float:
+    """Run every compiled kernel once on small inputs; return the seconds it took."""
+    t0 = time.perf_counter()
+    dt = 0.01
+    prim = Primitive(
+        name="warm-up",
+        weights=np.zeros((5, 2)),
+        delta_g=np.array([1.0, 0.01]),
+        scaled=np.array([True, False]),
+        duration=0.5,
+        goal=np.array([1.0, 0.0]),
+        start=np.zeros(2),
+        noise=np.full(2, 1e-3),
+        template=np.zeros((2, 2)),
+        template_dt=dt,
+    )
+    taus = tau_grid(0.3, 0.6)
+    bank = response_bank(prim, taus, 61, dt)
+    y = np.linspace(0.0, 1.0, 61)[:, None] * np.array([1.0, 0.0])
+    lengths = np.array([30, 45, 60])
+    fit_piece_ends(bank, y, lengths, 1.0)
+    fit_piece_ends(
+        bank, y, lengths, 1.0, noise=prim.noise, anchored=~prim.scaled, anchor=prim.delta_g
+    )
+    return time.perf_counter() - t0
