@@ -142,12 +142,17 @@ def test_sigkill_mid_writes_keeps_the_file_whole_and_reruns_the_jobs(tmp_path: P
         assert http.post("/libraries", json={"name": "learn", "dof": 2}).status_code == 201
         document = _primitive_document(http)
         jobs = []
+        # Long recordings (24 segments each) and more jobs than workers, so that some job
+        # is still queued or running when the kill comes, however fast the engine is.
         for seed, library, learn in (
             (5, "learn", "true"),
             (6, "draw", "false"),
             (7, "draw", "true"),
+            (8, "draw", "false"),
+            (9, "learn", "true"),
+            (10, "draw", "false"),
         ):
-            recording = build_sequence_csv(("line", "squiggle-h"), seed)
+            recording = build_sequence_csv(("line", "squiggle-h") * 12, seed)
             response = http.post(
                 "/segmentations",
                 data={"library": library, "learn": learn},
