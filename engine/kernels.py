@@ -114,36 +114,48 @@ def shared_sums(
     step: FloatArray,
     hom_p: FloatArray,
     hom_v: FloatArray,
-    y: FloatArray,
+    yt: FloatArray,
     klim: NDArray[np.int64],
-    out: FloatArray,
-) -> None:
-    """Prefix sums of ``step * y``, ``hom_p * y`` and ``hom_v * y`` per ``tau``.
+) -> FloatArray:
+    """Prefix sums of ``step * y``, ``hom_p * y`` and ``hom_v * y`` per ``tau`` and start.
 
     Parameters
     ----------
     step, hom_p, hom_v : ndarray, shape (n_base, n_steps)
-    y : ndarray, shape (L, n_dof)
+    yt : ndarray, shape (n_dof, L, n_starts)
+        The pieces (zero beyond each piece's end).
     klim : ndarray of int, shape (n_base,)
         Number of samples to sum per row (at most ``L``); the rest is left unset.
-    out : ndarray, shape (n_base, L, n_dof, 3)
-        Filled: ``out[t, k, d]`` sums samples ``0 .. k``.
+
+    Returns
+    -------
+    ndarray, shape (n_base, L, n_starts, n_dof, 3)
+        ``out[t, k, s, d]`` sums samples ``0 .. k`` of start ``s``. Laid out so that one
+        ``tau``'s sums for every start and length are close in memory.
     """
     n_base = step.shape[0]
-    n_dof = y.shape[1]
+    n_dof, n, n_starts = yt.shape
+    out = np.empty((n_base, n, n_starts, n_dof, 3))
+    acc = np.zeros((n_starts, 3))
     for t in range(n_base):
         for d in range(n_dof):
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
+            for s in range(n_starts):
+                acc[s, 0] = 0.0
+                acc[s, 1] = 0.0
+                acc[s, 2] = 0.0
             for k in range(klim[t]):
-                yk = y[k, d]
-                a0 += step[t, k] * yk
-                a1 += hom_p[t, k] * yk
-                a2 += hom_v[t, k] * yk
-                out[t, k, d, 0] = a0
-                out[t, k, d, 1] = a1
-                out[t, k, d, 2] = a2
+                st = step[t, k]
+                hp = hom_p[t, k]
+                hv = hom_v[t, k]
+                for s in range(n_starts):
+                    yk = yt[d, k, s]
+                    acc[s, 0] += st * yk
+                    acc[s, 1] += hp * yk
+                    acc[s, 2] += hv * yk
+                    out[t, k, s, d, 0] = acc[s, 0]
+                    out[t, k, s, d, 1] = acc[s, 1]
+                    out[t, k, s, d, 2] = acc[s, 2]
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -196,8 +208,8 @@ def score_pieces(
 
     Parameters
     ----------
-    yt : ndarray, shape (n_starts, n_dof, L)
-        The pieces relative to their first samples, transposed.
+    yt : ndarray, shape (n_dof, L, n_starts)
+        The pieces relative to their first samples (zero beyond each piece's end).
     y2 : ndarray, shape (n_starts, L, n_dof)
         Prefix sums of the pieces' squares.
     lengths : ndarray of int, shape (n_starts, max_ends)
@@ -212,7 +224,7 @@ def score_pieces(
         Row of ``shared`` per row.
     lo, hi, start : ndarray of int, shape (n_rows,)
         Admissible ``h - 1`` per row and the row's offset into the tables.
-    shared : ndarray, shape (n_starts, n_base, L, n_dof, 3)
+    shared : ndarray, shape (n_base, L, n_starts, n_dof, 3)
         From :func:`shared_sums`.
     force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
     xx, xf, ff : ndarray, shapes (n_prim, total, n_dof, 6 | 3) and (n_prim, total, n_dof)
@@ -230,8 +242,8 @@ def score_pieces(
     """
     n_prim = force.shape[0]
     n_rows = taus.shape[0]
-    n_starts = yt.shape[0]
-    n_dof = yt.shape[1]
+    n_starts = yt.shape[2]
+    n_dof = yt.shape[0]
     max_ends = lengths.shape[1]
     start_weight = consts[0]
     velocity_prior = consts[1]
@@ -244,6 +256,10 @@ def score_pieces(
     zs = np.zeros((n_dof, 3))
     sf = np.zeros(n_dof)
     log_var = np.zeros((n_starts, max_ends))
+    e_lo = np.zeros(n_starts, dtype=np.int64)
+    e_hi = np.zeros(n_starts, dtype=np.int64)
+    acc_s = np.zeros(n_starts)
+    cum = np.zeros((n_dof, yt.shape[1], n_starts))
     for p in range(p_from, n_prim):
         for s in range(n_starts):
             for e in range(n_ends[s]):
@@ -262,27 +278,36 @@ def score_pieces(
         for r in range(n_rows):
             t = base[r]
             tau = taus[r]
+            # admissible ends of this row per start: lengths[s, e_lo[s] : e_hi[s]]
+            h_all = 0
             for s in range(n_starts):
-                # admissible ends of this row: lengths[s, e0 : e1]
                 e0 = 0
                 while e0 < n_ends[s] and lengths[s, e0] - 1 < lo[r]:
                     e0 += 1
                 e1 = e0
                 while e1 < n_ends[s] and lengths[s, e1] - 1 <= hi[r]:
                     e1 += 1
-                if e1 == e0:
-                    continue
-                for d in range(n_dof):
-                    sf[d] = 0.0
-                k0 = 0
-                for e in range(e0, e1):
+                e_lo[s] = e0
+                e_hi[s] = e1
+                if e1 > e0 and lengths[s, e1 - 1] > h_all:
+                    h_all = lengths[s, e1 - 1]
+            if h_all == 0:
+                continue
+            # running sums of force * y for all starts at once (starts innermost: the
+            # loop vectorises, and each start's sum is still taken in sample order)
+            for d in range(n_dof):
+                for s in range(n_starts):
+                    acc_s[s] = 0.0
+                for j in range(h_all):
+                    fj = force[p, r, d, j]
+                    for s in range(n_starts):
+                        acc_s[s] += fj * yt[d, j, s]
+                        cum[d, j, s] = acc_s[s]
+            for s in range(n_starts):
+                for e in range(e_lo[s], e_hi[s]):
                     h = lengths[s, e]
                     for d in range(n_dof):
-                        acc = sf[d]
-                        for j in range(k0, h):
-                            acc += force[p, r, d, j] * yt[s, d, j]
-                        sf[d] = acc
-                    k0 = h
+                        sf[d] = cum[d, h - 1, s]
                     k = h - 1
                     idx = start[r] + (k - lo[r])
                     total = 0.0
@@ -294,9 +319,9 @@ def score_pieces(
                         else:
                             fg = 0.0
                             sfy = sf[d]
-                        b0 = az_bz[p] * shared[s, t, k, d, 0] + fg - xf[p, idx, d, 0]
-                        b1 = shared[s, t, k, d, 1] - fg - xf[p, idx, d, 1]
-                        b2 = shared[s, t, k, d, 2] - xf[p, idx, d, 2]
+                        b0 = az_bz[p] * shared[t, k, s, d, 0] + fg - xf[p, idx, d, 0]
+                        b1 = shared[t, k, s, d, 1] - fg - xf[p, idx, d, 1]
+                        b2 = shared[t, k, s, d, 2] - xf[p, idx, d, 2]
                         yy = y2[s, k, d] - 2.0 * sfy + ff[p, idx, d]
                         var = 1.0
                         if learned:

@@ -116,7 +116,7 @@ def cached_entry(
         if hit is not None:
             _entries.move_to_end(key)
             return hit
-    entry = stack_entry(response_bank(primitive, taus, n_steps, dt, phase0))
+    entry = stack_entry(response_bank(primitive, taus, n_steps, dt, phase0), key=key)
     with _entries_lock:
         _entries[key] = entry
         while len(_entries) > ENTRY_CACHE_SIZE:

@@ -31,8 +31,12 @@ scores as well as a whole right one.
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -156,9 +160,11 @@ class StackEntry:
     """What a :class:`BankStack` keeps of one primitive's bank (no design matrix).
 
     ``taus``, ``phase0``, ``dt``, ``n_steps``, ``step``, ``hom_p`` and ``hom_v`` describe
-    the grid and are shared by every primitive with the same gains; ``force``, the
-    tables and ``az_bz``, ``scaled``, ``delta_g`` are the primitive's own (see
-    :class:`~engine.response.ResponseBank` and :class:`PieceTables`).
+    the grid and are shared by every primitive with the same gains; ``force`` (here of
+    shape (n_tau, n_dof, n_steps): one contiguous series per row and DOF), the tables and
+    ``az_bz``, ``scaled``, ``delta_g`` are the primitive's own (see
+    :class:`~engine.response.ResponseBank` and :class:`PieceTables`). ``key`` identifies
+    the content (empty: not to be cached).
     """
 
     taus: FloatArray
@@ -173,6 +179,7 @@ class StackEntry:
     az_bz: float
     scaled: NDArray[np.bool_]
     delta_g: FloatArray
+    key: bytes = b""
 
     @property
     def nbytes(self) -> int:
@@ -181,7 +188,9 @@ class StackEntry:
         return int(sum(a.nbytes for a in arrays))
 
 
-def stack_entry(bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI) -> StackEntry:
+def stack_entry(
+    bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI, *, key: bytes = b""
+) -> StackEntry:
     """The tables and responses of ``bank`` a :class:`BankStack` needs."""
     return StackEntry(
         taus=bank.taus,
@@ -191,11 +200,12 @@ def stack_entry(bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI) -> S
         step=bank.step,
         hom_p=bank.hom_p,
         hom_v=bank.hom_v,
-        force=bank.force,
+        force=np.ascontiguousarray(bank.force.transpose(0, 2, 1)),
         tables=piece_tables(bank, r_lo, r_hi),
         az_bz=bank.az_bz,
         scaled=bank.scaled,
         delta_g=bank.delta_g,
+        key=key,
     )
 
 
@@ -241,15 +251,27 @@ class BankStack:
         # samples any row of each base tau needs
         self.klim = np.zeros(self.step.shape[0], dtype=np.int64)
         np.maximum.at(self.klim, self.base, np.where(count > 0, self.hi + 1, 0))
-        self.n_dof = entry.force.shape[2]
+        self.n_dof = entry.force.shape[1]
         self._parts: dict[str, list[np.ndarray]] = {name: [] for name in self._FIELDS}
+        self._keys: list[bytes] = []
         self._stacked: dict[str, np.ndarray] | None = None
         self._template = entry
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The per-primitive arrays stacked (computed once after each append)."""
+        """The per-primitive arrays stacked (computed once after each append).
+
+        Stacks of content-keyed entries are memoised (:data:`STACK_CACHE_SIZE`), so a
+        library segmenting many recordings is stacked once.
+        """
         if self._stacked is None:
-            self._stacked = {k: np.stack(v) for k, v in self._parts.items()}
+            key = tuple(self._keys) if all(self._keys) else None
+            hit = _cache_get(_stacks, key)
+            if hit is None:
+                hit = {k: np.stack(v) for k, v in self._parts.items()}
+                for a in hit.values():
+                    a.setflags(write=False)
+                _cache_put(_stacks, key, hit, STACK_CACHE_SIZE)
+            self._stacked = hit
         return self._stacked
 
     def __len__(self) -> int:
@@ -288,11 +310,21 @@ class BankStack:
         anc = np.zeros(n_dof, dtype=bool) if anchored is None else np.asarray(anchored, bool)
         m = np.zeros(n_dof) if anchor is None else np.where(anc, anchor, 0.0)
         t = entry.tables
-        factors = factor_tables(
-            t.xx, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _CONSTS
-        )
+        key = b""
+        if entry.key:
+            h = hashlib.blake2b(entry.key, digest_size=20)
+            for a in (nz, anc, m, np.array([self.learned])):
+                h.update(np.ascontiguousarray(a).tobytes())
+            key = h.digest()
+        factors = _cache_get(_factors, key)
+        if factors is None:
+            factors = factor_tables(
+                t.xx, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _CONSTS
+            )
+            factors.setflags(write=False)
+            _cache_put(_factors, key, factors, FACTOR_CACHE_SIZE)
         values = {
-            "force": np.ascontiguousarray(entry.force.transpose(0, 2, 1)),
+            "force": entry.force,
             "xx": entry.tables.xx,
             "factors": factors,
             "xf": entry.tables.xf,
@@ -306,7 +338,35 @@ class BankStack:
         }
         for k, v in values.items():
             self._parts[k].append(v)
+        self._keys.append(key)
         self._stacked = None
+
+
+#: Stacked libraries and factor tables kept between segmentations (content-keyed).
+STACK_CACHE_SIZE = 2
+FACTOR_CACHE_SIZE = 24
+_stacks: OrderedDict[tuple[bytes, ...], dict[str, np.ndarray]] = OrderedDict()
+_factors: OrderedDict[bytes, FloatArray] = OrderedDict()
+_cache_lock = threading.Lock()
+
+
+def _cache_get(cache: OrderedDict, key: object) -> Any:
+    if key is None or key == b"":
+        return None
+    with _cache_lock:
+        hit = cache.get(key)
+        if hit is not None:
+            cache.move_to_end(key)
+        return hit
+
+
+def _cache_put(cache: OrderedDict, key: object, value: object, size: int) -> None:
+    if key is None or key == b"":
+        return
+    with _cache_lock:
+        cache[key] = value
+        while len(cache) > size:
+            cache.popitem(last=False)
 
 
 @dataclass(frozen=True)
@@ -386,10 +446,9 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
         raise ValueError(f"pieces of {n_max} samples exceed the bank's {stack.n_steps} steps")
     lens_arr = np.zeros((n_s, width), dtype=np.int64)
     ext = np.ones((n_s, width))
-    yt = np.zeros((n_s, n_dof, n_max))
+    yt = np.zeros((n_dof, n_max, n_s))
     y2 = np.zeros((n_s, n_max, n_dof))
     vm = np.zeros((n_s, n_dof))
-    shared = np.empty((n_s, stack.step.shape[0], n_max, n_dof, 3))
     origins = np.zeros((n_s, n_dof))
     for i, (a, u) in enumerate(zip(starts, uniq, strict=True)):
         if u.shape[0] == 0:
@@ -403,11 +462,11 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
         rel = np.asarray(y[a : a + m], dtype=float) - origins[i]
         lens_arr[i, : u.shape[0]] = u
         ext[i, : u.shape[0]] = piece_extent(rel)[u - 1]
-        yt[i, :, :m] = rel.T
+        yt[:, :m, i] = rel.T
         y2[i, :m] = np.cumsum(rel * rel, axis=0)
         if velocities is not None:
             vm[i] = velocities[a]
-        shared_sums(stack.step, stack.hom_p, stack.hom_v, rel, np.minimum(stack.klim, m), shared[i])
+    shared = shared_sums(stack.step, stack.hom_p, stack.hom_v, yt, np.minimum(stack.klim, n_max))
     score = np.full((n_s, n_prim, width), -np.inf)
     row = np.zeros((n_s, n_prim, width), dtype=np.int64)
     theta = np.zeros((n_s, n_prim, width, n_dof, 3))
