@@ -24,7 +24,7 @@ from service.routes import health, libraries, primitives, recordings, segmentati
 from service.routes import plots as plot_routes
 from service.routes.page import install_page
 from service.runner import JobRunner
-from service.schemas import PrimitiveImport
+from service.schemas import PrimitiveImport, Problem
 from service.seed import seed_default_libraries
 from service.settings import Settings
 from service.store import Store
@@ -80,13 +80,16 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
     schema = get_openapi(
         title=app.title, version=app.version, description=app.description, routes=app.routes
     )
+    problem = {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
     for path in schema.get("paths", {}).values():
         for operation in path.values():
             for code, response in operation.get("responses", {}).items():
-                content = response.get("content", {})
-                if code[0] in "45" and "application/json" in content:
-                    content[PROBLEM_MEDIA_TYPE] = content.pop("application/json")
+                if code[0] in "45":  # FastAPI's own 422 declares HTTPValidationError
+                    response["content"] = problem
     schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+    schemas["Problem"] = Problem.model_json_schema(ref_template="#/components/schemas/{model}")
+    for unused in ("HTTPValidationError", "ValidationError"):
+        schemas.pop(unused, None)
     schemas["PrimitiveImport"] = PrimitiveImport.model_json_schema(
         ref_template="#/components/schemas/{model}"
     )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import Depends, Form, Path, Request
+from fastapi import Depends, Form, Path, Query, Request
 
 from service.pool import WorkerPool
 from service.runner import JobRunner
@@ -31,6 +31,14 @@ def get_runner(request: Request) -> JobRunner:
     """The job runner started by the lifespan."""
     return request.app.state.runner
 
+
+#: Largest integer SQLite stores (int64): ids and offsets beyond it cannot name a row.
+MAX_SQL_INTEGER = 2**63 - 1
+#: Largest ``offset`` of a list; a page past it would be empty anyway.
+MAX_OFFSET = 2**31 - 1
+
+PrimitiveId = Annotated[int, Path(ge=1, le=MAX_SQL_INTEGER, description="Primitive id")]
+Offset = Annotated[int, Query(ge=0, le=MAX_OFFSET, description="Items to skip")]
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 StoreDep = Annotated[Store, Depends(get_store)]

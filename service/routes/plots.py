@@ -13,7 +13,7 @@ from typing import Any
 from fastapi import APIRouter, Response
 
 from service import plots
-from service.deps import LibraryDep, SettingsDep, StoreDep
+from service.deps import LibraryDep, PrimitiveId, SettingsDep, StoreDep
 from service.problems import ConflictProblem, problem_from_exception, raise_problem
 from service.routes import problem_responses
 from service.store import JobRecord, NotFoundError, Store
@@ -93,7 +93,7 @@ async def segmentation_svg(id: str, store: StoreDep, settings: SettingsDep) -> R
     summary="Plot a primitive (PNG)",
     responses=_IMAGE_RESPONSES,
 )
-async def primitive_png(library: LibraryDep, id: int, store: StoreDep) -> Response:
+async def primitive_png(library: LibraryDep, id: PrimitiveId, store: StoreDep) -> Response:
     """The nominal rollout over the stored template demonstration (the only one kept)."""
     record = await asyncio.to_thread(store.primitives.get, library.name, id)
     title = f"{record.name} ({record.origin})"

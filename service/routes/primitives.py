@@ -12,7 +12,15 @@ from pydantic import BaseModel, Field, ValidationError
 from starlette.datastructures import UploadFile
 
 from service import tasks
-from service.deps import LibraryDep, PoolDep, SettingsDep, StoreDep, parse_columns
+from service.deps import (
+    LibraryDep,
+    Offset,
+    PoolDep,
+    PrimitiveId,
+    SettingsDep,
+    StoreDep,
+    parse_columns,
+)
 from service.pool import WorkerCrashedError
 from service.problems import ApiProblem, InvalidInputProblem, raise_problem
 from service.routes import problem_responses
@@ -68,7 +76,7 @@ def list_primitives(
     library: LibraryDep,
     store: StoreDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
 ) -> PrimitiveList:
     """A page of the library's primitives, oldest first."""
     items, total = store.primitives.list(library.name, limit=limit, offset=offset)
@@ -205,7 +213,7 @@ def _check_dof(n_dof: int, library: LibraryRecord) -> None:
 
 
 @router.get("/{id}", response_model=PrimitiveDetail, summary="Show (export) a primitive")
-def get_primitive(library: LibraryDep, store: StoreDep, id: int) -> PrimitiveDetail:
+def get_primitive(library: LibraryDep, store: StoreDep, id: PrimitiveId) -> PrimitiveDetail:
     """A primitive with its parameters: POST it to another library to import it unchanged."""
     return detail_document(store.primitives.get(library.name, id))
 
@@ -217,14 +225,14 @@ def get_primitive(library: LibraryDep, store: StoreDep, id: int) -> PrimitiveDet
     responses=problem_responses(400, 409, 422),
 )
 def rename_primitive(
-    library: LibraryDep, store: StoreDep, id: int, body: PrimitiveUpdate
+    library: LibraryDep, store: StoreDep, id: PrimitiveId, body: PrimitiveUpdate
 ) -> PrimitiveDetail:
     """Give a primitive (e.g. a learned one) a new name."""
     return detail_document(store.primitives.rename(library.name, id, body.name))
 
 
 @router.delete("/{id}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a primitive")
-def delete_primitive(library: LibraryDep, store: StoreDep, id: int) -> Response:
+def delete_primitive(library: LibraryDep, store: StoreDep, id: PrimitiveId) -> Response:
     """Remove a primitive from its library."""
     store.primitives.delete(library.name, id)
     return Response(status_code=status.HTTP_204_NO_CONTENT)
@@ -237,7 +245,7 @@ def delete_primitive(library: LibraryDep, store: StoreDep, id: int) -> Response:
     responses=problem_responses(400, 422, 503),
 )
 def rollout_primitive(
-    library: LibraryDep, store: StoreDep, id: int, body: RolloutRequest
+    library: LibraryDep, store: StoreDep, id: PrimitiveId, body: RolloutRequest
 ) -> RolloutResponse:
     """The movement the primitive generates from ``start`` to ``goal`` in ``duration`` s."""
     import engine

@@ -11,7 +11,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, File, Query, Response, UploadFile, status
 
-from service.deps import PoolDep, ReaderDep, SettingsDep, StoreDep
+from service.deps import Offset, PoolDep, ReaderDep, SettingsDep, StoreDep
 from service.routes import problem_responses
 from service.schemas import RecordingList, RecordingPublic
 from service.uploads import read_upload, recording_document, store_recording
@@ -61,7 +61,7 @@ def list_recordings(
         Query(pattern=r"^[0-9a-fA-F]{64}$", description="Only the recording with these bytes"),
     ] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
 ) -> RecordingList:
     """Recordings newest first, or the one whose bytes have the SHA-256 ``sha256``."""
     records, total = store.recordings.list(limit=limit, offset=offset, sha256=sha256)

@@ -15,7 +15,7 @@ from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile, 
 from engine.result import SegmentOptions
 from service import results
 from service.callbacks import check_callback_url
-from service.deps import PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep
+from service.deps import Offset, PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep
 from service.job_documents import job_resource, summary_fields
 from service.problems import ApiProblem, ConflictProblem, InvalidInputProblem
 from service.routes import problem_responses
@@ -215,7 +215,7 @@ def list_segmentations(
     store: StoreDep,
     runner: RunnerDep,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Offset = 0,
     status_: Annotated[JobStatus | None, Query(alias="status")] = None,
 ) -> SegmentationList:
     """The most recent jobs first, without their results."""
