@@ -17,6 +17,7 @@ can catch one type for "the upload is bad" and still tell the problems apart::
     ├── RateRequiredError          no time column and no rate given
     ├── TooShortError              fewer samples than can be segmented
     ├── TooLongError               more samples than the limit
+    ├── TooManyColumnsError        a line with more cells than the limit
     ├── GapTooLongError            a gap longer than ``max_gap`` (``.gaps``)
     ├── TimeRangeError             the requested time range is invalid or empty
     ├── InvalidOptionError         a read option out of its domain (rate <= 0...)
@@ -84,6 +85,10 @@ class TooShortError(IngestError):
 
 class TooLongError(IngestError):
     """More samples than the maximum this service processes."""
+
+
+class TooManyColumnsError(IngestError):
+    """A line of a text recording has more cells than :data:`~service.ingest.limits.MAX_COLUMNS`."""
 
 
 class TimeRangeError(IngestError):
@@ -160,6 +165,7 @@ __all__ = [
     "StreamNotFoundError",
     "TimeRangeError",
     "TooLongError",
+    "TooManyColumnsError",
     "TooShortError",
     "TruncatedFileError",
     "UndecodableMessageError",

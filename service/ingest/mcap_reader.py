@@ -7,25 +7,28 @@ one; the messages are sorted later.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.exceptions import UnsupportedCompressionError
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 from mcap_ros2.decoder import DecoderFactory as Ros2DecoderFactory
 
 from service.ingest.errors import (
     EmptyRecordingError,
+    MalformedFileError,
     NoPoseDataError,
     TooLongError,
     TruncatedFileError,
     UndecodableMessageError,
 )
-from service.ingest.limits import MAX_MESSAGES
+from service.ingest.limits import MAX_MCAP_CHUNK_BYTES, MAX_MESSAGES
 from service.ingest.mcap_contents import McapContents, StreamSamples
 from service.ingest.messages import (
     Layout,
@@ -92,15 +95,23 @@ def read_mcap(data: bytes) -> McapContents:
         Messages, but none with positions.
     TooLongError
         More than :data:`~service.ingest.limits.MAX_MESSAGES` messages.
+    MalformedFileError
+        A chunk declares more than :data:`~service.ingest.limits.MAX_MCAP_CHUNK_BYTES`
+        uncompressed (it is not decompressed). A record declaring more bytes than the
+        whole file holds is refused from its header (``record_size_limit``) as a
+        truncation, and never allocated.
     """
     scan = _Scan()
     factories = (Ros2DecoderFactory(), ProtobufDecoderFactory())
     warnings: list[str] = []
-    reader = StreamReader(io.BytesIO(data), validate_crcs=False, record_size_limit=len(data))
+    reader = StreamReader(
+        io.BytesIO(data), validate_crcs=False, record_size_limit=len(data), emit_chunks=True
+    )
     try:
         for record in reader.records:
-            _take(record, scan, factories)
-    except TooLongError:
+            for item in _unchunked(record):
+                _take(item, scan, factories)
+    except (TooLongError, MalformedFileError):
         raise
     except Exception as exc:  # noqa: BLE001 - any failure of the third-party parser on untrusted bytes
         if not scan.channels and not scan.n_messages:
@@ -117,6 +128,62 @@ def read_mcap(data: bytes) -> McapContents:
         warnings.append(f"{scan.orphans} messages refer to an unknown channel and were skipped")
     _refuse_if_unusable(scan)
     return McapContents(tuple(scan.streams.values()), tuple(warnings))
+
+
+def _unchunked(record: object) -> Iterable[object]:
+    """The records inside a chunk (decompressed within its bound), or the record itself."""
+    if not isinstance(record, Chunk):
+        return (record,)
+    data = _decompressed(record)
+    return breakup_chunk(dataclasses.replace(record, compression="", data=data))
+
+
+def _decompressed(chunk: Chunk) -> bytes:
+    """The chunk's records, never decompressing past its declared size or the limit.
+
+    Raises
+    ------
+    MalformedFileError
+        The chunk declares more than ``MAX_MCAP_CHUNK_BYTES``, or decompresses to more
+        than it declares.
+    """
+    declared = chunk.uncompressed_size
+    if declared > MAX_MCAP_CHUNK_BYTES:
+        raise MalformedFileError(
+            f"an MCAP chunk declares {declared} bytes uncompressed; "
+            f"the limit is {MAX_MCAP_CHUNK_BYTES}"
+        )
+    if chunk.compression == "":
+        data = chunk.data
+    elif chunk.compression == "zstd":
+        data = _zstd_bounded(chunk.data, declared + 1)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.LZ4FrameDecompressor().decompress(chunk.data, max_length=declared + 1)
+    else:
+        raise UnsupportedCompressionError(chunk.compression)
+    if len(data) > declared:
+        raise MalformedFileError(
+            f"an MCAP chunk decompresses to more than the {declared} bytes it declares"
+        )
+    return data
+
+
+def _zstd_bounded(data: bytes, limit: int) -> bytes:
+    """At most ``limit`` bytes of the zstd stream ``data``, read in 1 MiB blocks."""
+    import zstandard
+
+    parts: list[bytes] = []
+    total = 0
+    with zstandard.ZstdDecompressor().stream_reader(data, read_across_frames=True) as reader:
+        while total < limit:
+            block = reader.read(min(1 << 20, limit - total))
+            if not block:
+                break
+            parts.append(block)
+            total += len(block)
+    return b"".join(parts)
 
 
 def _take(record: object, scan: _Scan, factories: tuple[Any, ...]) -> None:

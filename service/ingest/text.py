@@ -9,7 +9,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from service.ingest.errors import EmptyFileError, EncodingError, NonFiniteError, NonNumericError
+from service.ingest.errors import (
+    EmptyFileError,
+    EncodingError,
+    NonFiniteError,
+    NonNumericError,
+    TooManyColumnsError,
+)
+from service.ingest.limits import MAX_COLUMNS
 
 _DELIMITERS = (",", "\t", ";")
 _NON_FINITE = re.compile(r"^[+-]?(nan|inf|infinity)$", re.IGNORECASE)
@@ -45,13 +52,38 @@ def decode_text(data: bytes) -> DecodedText:
         No bytes, or only whitespace.
     EncodingError
         Binary content or an encoding that cannot be identified.
+    TooManyColumnsError
+        A line with more than :data:`~service.ingest.limits.MAX_COLUMNS` cells.
     """
     if not data.strip():
         raise EmptyFileError("the file is empty")
     text, encoding, warnings = _decode(data)
     if not text.strip():
         raise EmptyFileError("the file holds only whitespace")
-    return DecodedText(text.splitlines(), encoding, warnings)
+    lines = text.splitlines()
+    check_width(lines)
+    return DecodedText(lines, encoding, warnings)
+
+
+def check_width(lines: list[str], limit: int = MAX_COLUMNS) -> None:
+    """Refuse a line with more than ``limit`` cells under any delimiter, before splitting.
+
+    Only lines of at least ``limit`` characters can hold that many cells, so a normal
+    file costs one ``len`` per line.
+
+    Raises
+    ------
+    TooManyColumnsError
+        Naming the first such line and its number of cells.
+    """
+    for number, line in enumerate(lines, start=1):
+        if len(line) < limit:
+            continue
+        cells = 1 + max(line.count(d) for d in _DELIMITERS)
+        if cells > limit:
+            raise TooManyColumnsError(
+                f"line {number} has {cells} cells; a recording may have at most {limit} columns"
+            )
 
 
 def _decode(data: bytes) -> tuple[str, str, tuple[str, ...]]:

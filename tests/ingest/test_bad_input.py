@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import io
+import struct
+
 import numpy as np
 import pytest
 
@@ -13,6 +16,7 @@ from service.ingest import (
     InvalidOptionError,
     MalformedFileError,
     ReadOptions,
+    TooManyColumnsError,
     TooShortError,
     TruncatedFileError,
     UnknownFormatError,
@@ -20,7 +24,10 @@ from service.ingest import (
     inspect_recording,
     read_trajectory,
 )
+from service.ingest.limits import MAX_COLUMNS, MAX_MCAP_CHUNK_BYTES
 from tests.ingest.recordings import csv_text
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @pytest.mark.parametrize("data", [b"", b"   \n\r\n\t  "])
@@ -107,3 +114,68 @@ def test_every_refusal_is_a_value_error() -> None:
     with pytest.raises(ValueError):
         read_trajectory(b"\x00\x01\x02")
     assert issubclass(EncodingError, IngestError)
+
+
+def _record(opcode: int, body: bytes) -> bytes:
+    """One MCAP record: opcode, little-endian length, body."""
+    return bytes([opcode]) + struct.pack("<Q", len(body)) + body
+
+
+def _first_record(data: bytes, opcode: int) -> int:
+    """Offset of the first top-level record with ``opcode``, walking the record lengths."""
+    at = len(MCAP_MAGIC)
+    while data[at] != opcode:
+        at += 9 + struct.unpack_from("<Q", data, at + 1)[0]
+    return at
+
+
+def _chunked_mcap(compression: str) -> bytes:
+    """An MCAP of 50 JSON x/y/z messages in one chunk compressed with ``compression``."""
+    from mcap.writer import CompressionType, Writer
+
+    buffer = io.BytesIO()
+    writer = Writer(buffer, compression=CompressionType[compression.upper() or "NONE"])
+    writer.start("", "dmpseg tests")
+    schema = writer.register_schema("Hand", "jsonschema", b"{}")
+    channel = writer.register_channel("hand", "json", schema)
+    for i in range(50):
+        stamp = i * 10_000_000
+        writer.add_message(channel, stamp, b'{"x": 0, "y": 0, "z": 0}', stamp)
+    writer.finish()
+    return buffer.getvalue()
+
+
+def test_a_line_with_a_million_cells_is_refused_before_splitting() -> None:
+    """A million columns: TooManyColumnsError naming the line, without parsing the cells."""
+    row = ",".join(["0"] * 1_000_000)
+    data = ("\n".join(f"{k / 100}," + row for k in range(5)) + "\n").encode()
+    with pytest.raises(TooManyColumnsError, match=f"line 1 has 1000001 cells.*{MAX_COLUMNS}"):
+        inspect_recording(data)
+
+
+def test_a_table_at_the_column_limit_still_reads() -> None:
+    """MAX_COLUMNS cells per line are accepted."""
+    rows = np.column_stack([np.arange(20) / 100, np.zeros((20, MAX_COLUMNS - 1))])
+    data = csv_text(["t", *[f"m{i}" for i in range(MAX_COLUMNS - 1)]], rows).encode()
+    assert inspect_recording(data).streams[0].dof == MAX_COLUMNS - 1
+
+
+def test_mcap_record_declaring_more_than_the_file_is_refused() -> None:
+    """A record length of 2**62 bytes is refused from its header, never allocated."""
+    header = _record(0x01, struct.pack("<I", 0) + struct.pack("<I", 1) + b"x")
+    data = MCAP_MAGIC + header + bytes([0x05]) + struct.pack("<Q", 2**62) + bytes(64)
+    with pytest.raises(TruncatedFileError, match="RecordLengthLimitExceeded"):
+        inspect_recording(data)
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", ""])
+def test_mcap_chunk_declaring_a_huge_uncompressed_size_is_malformed(compression: str) -> None:
+    """A chunk claiming 1 TiB uncompressed is refused before it is decompressed."""
+    data = bytearray(_chunked_mcap(compression))
+    assert inspect_recording(bytes(data)).streams[0].n_samples == 50
+    size_field = _first_record(bytes(data), 0x06) + 9 + 16  # opcode, length, start, end
+    data[size_field : size_field + 8] = struct.pack("<Q", 2**40)
+    with pytest.raises(
+        MalformedFileError, match=f"chunk declares .* limit is {MAX_MCAP_CHUNK_BYTES}"
+    ):
+        inspect_recording(bytes(data))

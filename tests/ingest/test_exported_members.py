@@ -18,9 +18,10 @@ EXPECTED = {
     "FileTooLargeError", "GapTooLongError", "IngestError", "InvalidOptionError",
     "MalformedFileError", "NoPoseDataError", "NonFiniteError", "NonMonotonicTimeError",
     "NonNumericError", "RateRequiredError", "ReadOptions", "RecordingInfo", "RepeatedTimeError",
-    "StreamInfo", "StreamNotFoundError", "TimeRangeError", "TooLongError", "TooShortError",
-    "Trajectory", "TruncatedFileError", "UndecodableMessageError", "UnknownFormatError",
-    "detect_format", "inspect_recording", "read_trajectories", "read_trajectory",
+    "StreamInfo", "StreamNotFoundError", "TimeRangeError", "TooLongError", "TooManyColumnsError",
+    "TooShortError", "Trajectory", "TruncatedFileError", "UndecodableMessageError",
+    "UnknownFormatError", "detect_format", "inspect_recording", "read_trajectories",
+    "read_trajectory",
 }  # fmt: skip
 
 
