@@ -50,6 +50,9 @@ async def _api_problem(request: Request, exc: ApiProblem) -> JSONResponse:
 async def _http_exception(request: Request, exc: StarletteHTTPException) -> JSONResponse:
     phrase = _phrase(exc.status_code)
     detail = exc.detail if isinstance(exc.detail, str) else phrase
+    if exc.status_code == 400:  # the framework could not parse the body (e.g. too many parts)
+        problem = make_problem(400, "malformed-body", "Malformed body", detail)
+        return problem_response(problem, exc.headers)
     problem = make_problem(exc.status_code, kebab(phrase.replace(" ", "")), phrase, detail)
     return problem_response(problem, exc.headers)
 

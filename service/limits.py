@@ -1,4 +1,5 @@
-"""Upload cap enforced while the body streams in (pure ASGI middleware).
+"""Limits on request bodies: the upload cap, enforced while the body streams in (pure
+ASGI middleware), and the number of parts of a multipart form.
 
 A declared ``Content-Length`` beyond the cap is refused before any byte is read; a
 chunked or lying body is counted as it arrives and refused as soon as it passes the cap,
@@ -12,6 +13,13 @@ import json
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from service.problems import PROBLEM_MEDIA_TYPE, make_problem
+
+#: Most demonstration files in one training form, and most other fields in it.
+MAX_TRAINING_FILES = 200
+MAX_TRAINING_FIELDS = 50
+#: Parts of the other multipart forms (``/recordings``, ``/segmentations``), which FastAPI
+#: parses itself with Starlette's defaults: more files or more fields answer 400.
+MAX_FORM_PARTS = 1000
 
 
 class _BodyTooLarge(Exception):

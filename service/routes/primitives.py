@@ -21,6 +21,7 @@ from service.deps import (
     StoreDep,
     parse_columns,
 )
+from service.limits import MAX_TRAINING_FIELDS, MAX_TRAINING_FILES
 from service.pool import WorkerCrashedError
 from service.problems import ApiProblem, InvalidInputProblem, raise_problem
 from service.routes import problem_responses
@@ -166,7 +167,7 @@ async def _import(request: Request, library: LibraryRecord, store: StoreDep) -> 
 async def _train(
     request: Request, library: LibraryRecord, store: StoreDep, pool: PoolDep, max_bytes: int
 ) -> PrimitiveRecord:
-    form = await request.form(max_files=200, max_fields=50)
+    form = await request.form(max_files=MAX_TRAINING_FILES, max_fields=MAX_TRAINING_FIELDS)
     files = [f for f in form.getlist("demonstrations") if isinstance(f, UploadFile)]
     fields = {k: v for k, v in form.items() if isinstance(v, str) and k != "demonstrations"}
     try:

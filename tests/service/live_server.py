@@ -28,6 +28,15 @@ LIBRARY = "draw"
 @contextlib.contextmanager
 def running_server(directory: Path, **env: str) -> Iterator[str]:
     """`dmpseg serve` on a free loopback port with an API key and a callback secret."""
+    with running_server_process(directory, **env) as (base, _):
+        yield base
+
+
+@contextlib.contextmanager
+def running_server_process(
+    directory: Path, *, workers: int = 2, **env: str
+) -> Iterator[tuple[str, subprocess.Popen]]:
+    """Like :func:`running_server`, also yielding the process (to watch its memory)."""
     port = _free_port()
     environment = {
         **os.environ,
@@ -38,7 +47,8 @@ def running_server(directory: Path, **env: str) -> Iterator[str]:
         **env,
     }
     command = [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1"]
-    command += ["--port", str(port), "--db", str(directory / "db.sqlite3"), "--workers", "2"]
+    command += ["--port", str(port), "--db", str(directory / "db.sqlite3")]
+    command += ["--workers", str(workers)]
     with (directory / "server.log").open("wb") as log:
         process = subprocess.Popen(
             [*command, "--log-level", "warning"], cwd=ROOT, env=environment, stderr=log
@@ -46,7 +56,7 @@ def running_server(directory: Path, **env: str) -> Iterator[str]:
         base = f"http://127.0.0.1:{port}"
         try:
             _wait_healthy(base, process)
-            yield base
+            yield base, process
         finally:
             process.terminate()
             try:
