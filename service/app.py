@@ -109,6 +109,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_page(app)
     install_exception_handlers(app)
     app.add_middleware(UploadLimitMiddleware, max_bytes=settings.max_upload_bytes)
-    app.add_middleware(ApiKeyMiddleware, keys=settings.api_keys)
+    app.add_middleware(ApiKeyMiddleware, keys=settings.api_keys, open_page=settings.open_page)
     app.openapi = lambda: _problem_openapi(app)  # type: ignore[method-assign]
     return app

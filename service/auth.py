@@ -1,9 +1,12 @@
 """Bearer-key authentication (pure ASGI middleware) when ``DMPSEG_API_KEYS`` is set.
 
-Every path but ``/health`` and the page (``/`` and ``/static/...``, which must load
-without a key so it can ask for one) needs ``Authorization: Bearer <key>``; keys are
-compared with :func:`hmac.compare_digest` and never logged. The check runs before the
-body is read.
+Every path but the probes ``/health`` and ``/ready`` needs ``Authorization: Bearer
+<key>``, the documentation (``/docs``, ``/redoc``, ``/openapi.json``) included. The one
+exception is the page (``/`` and ``/static/...``: HTML, a script and a stylesheet that
+hold no data): a browser cannot send a header when it navigates, so the page loads
+without a key and asks for one, unless ``open_page`` is off (``DMPSEG_OPEN_PAGE=false``),
+which makes every path but the probes strict. Keys are compared with
+:func:`hmac.compare_digest` and never logged. The check runs before the body is read.
 """
 
 from __future__ import annotations
@@ -19,9 +22,11 @@ from service.problems import make_problem
 #: Declares the scheme in OpenAPI; enforcement is :class:`ApiKeyMiddleware`.
 bearer_scheme = HTTPBearer(auto_error=False, description="An API key from DMPSEG_API_KEYS")
 
-OPEN_PATHS = frozenset({"/health", "/"})
-#: The page's own files: it must load without a key so it can ask for one.
-OPEN_PREFIXES = ("/static/",)
+#: Probes a load balancer or orchestrator calls without credentials.
+PROBE_PATHS = frozenset({"/health", "/ready"})
+#: The page and its own files (no data): open unless ``open_page`` is off.
+PAGE_PATHS = frozenset({"/"})
+PAGE_PREFIXES = ("/static/",)
 
 
 def key_is_valid(presented: str, keys: list[str]) -> bool:
@@ -31,20 +36,24 @@ def key_is_valid(presented: str, keys: list[str]) -> bool:
     return any(matches)
 
 
-def _is_open(path: str) -> bool:
-    """Whether ``path`` is served without a key (health check, the page and its files)."""
-    return path in OPEN_PATHS or path.startswith(OPEN_PREFIXES)
+def is_open(path: str, *, open_page: bool = True) -> bool:
+    """Whether ``path`` is served without a key: the probes, and the page if ``open_page``."""
+    if path in PROBE_PATHS:
+        return True
+    return open_page and (path in PAGE_PATHS or path.startswith(PAGE_PREFIXES))
 
 
 class ApiKeyMiddleware:
     """Answer 401 unless the request carries one of ``keys`` as a bearer token."""
 
-    def __init__(self, app: ASGIApp, keys: list[str]) -> None:
+    def __init__(self, app: ASGIApp, keys: list[str], *, open_page: bool = True) -> None:
         self.app = app
         self.keys = list(keys)
+        self.open_page = open_page
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http" or not self.keys or _is_open(scope["path"]):
+        path = scope.get("path", "")
+        if scope["type"] != "http" or not self.keys or is_open(path, open_page=self.open_page):
             await self.app(scope, receive, send)
             return
         header = b""

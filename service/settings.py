@@ -32,6 +32,11 @@ class Settings(BaseSettings):
         Largest request body accepted, in MiB (413 beyond). ``DMPSEG_MAX_UPLOAD_MB``.
     api_keys : list of str
         Accepted bearer keys, comma-separated in ``DMPSEG_API_KEYS``; empty disables auth.
+        With keys, every path but ``/health`` and ``/ready`` needs one (docs included).
+    open_page : bool
+        With keys set, still serve the browser page (``/``, ``/static/``: no data) without
+        one so it can ask for the key; ``false`` requires the key there too.
+        ``DMPSEG_OPEN_PAGE``.
     seed_libraries : bool
         On an empty database, create the ``drawing-2d`` and ``kitchen-3d`` libraries from
         the bundled fixtures. ``DMPSEG_SEED_LIBRARIES``.
@@ -46,6 +51,7 @@ class Settings(BaseSettings):
     workers: int = Field(default_factory=_default_workers, ge=1, le=256)
     max_upload_mb: float = Field(default=200.0, gt=0)
     api_keys: Annotated[list[str], NoDecode] = Field(default_factory=list, repr=False)
+    open_page: bool = True
     seed_libraries: bool = True
     callback_secret: str = Field(default="", repr=False)
 
