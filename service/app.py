@@ -26,7 +26,7 @@ from service.routes import health, libraries, primitives, recordings, segmentati
 from service.routes import plots as plot_routes
 from service.routes.page import install_page
 from service.runner import JobRunner
-from service.schemas import PrimitiveImport
+from service.schemas import PrimitiveImport, Problem
 from service.seed import seed_default_libraries
 from service.settings import Settings
 from service.store import Store
@@ -94,13 +94,16 @@ def _problem_openapi(app: FastAPI) -> dict[str, Any]:
     schema = get_openapi(
         title=app.title, version=app.version, description=app.description, routes=app.routes
     )
+    problem_ref = {"$ref": "#/components/schemas/Problem"}
     for path in schema.get("paths", {}).values():
         for operation in path.values():
             for code, response in operation.get("responses", {}).items():
-                content = response.get("content", {})
-                if code[0] in "45" and "application/json" in content:
-                    content[PROBLEM_MEDIA_TYPE] = content.pop("application/json")
+                if code[0] in "45":  # FastAPI's own 422 declares HTTPValidationError
+                    response["content"] = {PROBLEM_MEDIA_TYPE: {"schema": dict(problem_ref)}}
     schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+    schemas["Problem"] = Problem.model_json_schema(ref_template="#/components/schemas/{model}")
+    for unused in ("HTTPValidationError", "ValidationError"):
+        schemas.pop(unused, None)
     schemas["PrimitiveImport"] = PrimitiveImport.model_json_schema(
         ref_template="#/components/schemas/{model}"
     )
@@ -120,6 +123,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_page(app)
     install_exception_handlers(app)
     app.add_middleware(UploadLimitMiddleware, max_bytes=settings.max_upload_bytes)
-    app.add_middleware(ApiKeyMiddleware, keys=settings.api_keys)
+    app.add_middleware(ApiKeyMiddleware, keys=settings.api_keys, open_page=settings.open_page)
     app.openapi = lambda: _problem_openapi(app)  # type: ignore[method-assign]
     return app
