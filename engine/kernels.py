@@ -180,8 +180,6 @@ def score_pieces(
     force: FloatArray,
     xx: FloatArray,
     factors: FloatArray,
-    xf: FloatArray,
-    ff: FloatArray,
     az_bz: FloatArray,
     scaled: NDArray[np.bool_],
     dg: FloatArray,
@@ -227,9 +225,11 @@ def score_pieces(
     shared : ndarray, shape (n_base, L, n_starts, n_dof, 3)
         From :func:`shared_sums`.
     force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
-    xx, xf, ff : ndarray, shapes (n_prim, total, n_dof, 6 | 3) and (n_prim, total, n_dof)
-    factors : ndarray, shape (n_prim, total, n_dof, 7)
-        From :func:`factor_tables`.
+    xx : ndarray, shape (n_prim, total, n_dof, 6)
+        ``sum X X^T`` (only read where a normal matrix is too close to singular).
+    factors : ndarray, shape (n_prim, total, n_dof, 12)
+        From :func:`factor_tables`: the factor, ``sum X F`` and ``sum F^2`` of each entry,
+        side by side so that one entry is a few adjacent cache lines.
     az_bz : ndarray, shape (n_prim,)
     scaled, dg, noise, anchored, anchor : ndarray, shape (n_prim, n_dof)
     consts : ndarray, shape (4,)
@@ -303,6 +303,18 @@ def score_pieces(
                     for s in range(n_starts):
                         acc_s[s] += fj * yt[d, j, s]
                         cum[d, j, s] = acc_s[s]
+            # The entries this row reads are scattered over its window of the tables and
+            # of the shared sums; one sequential sweep first brings them into cache (the
+            # scattered reads were bound by memory latency).
+            touch = 0.0
+            for j in range(start[r], start[r] + hi[r] - lo[r] + 1):
+                for d in range(n_dof):
+                    touch += factors[p, j, d, 0] + factors[p, j, d, 8]
+            for k in range(lo[r], min(hi[r] + 1, shared.shape[1])):
+                for s in range(n_starts):
+                    touch += shared[t, k, s, 0, 0]
+            if touch != touch:  # NaN: never true for finite tables; keeps the sweep
+                out_row[0, p, 0] = 0
             for s in range(n_starts):
                 for e in range(e_lo[s], e_hi[s]):
                     h = lengths[s, e]
@@ -312,6 +324,10 @@ def score_pieces(
                     idx = start[r] + (k - lo[r])
                     total = 0.0
                     chi_sum = 0.0
+                    pen = 0.0
+                    if phase0[r] > 0.0:
+                        pen = offset_cost * phase0[r] / ((h - 1) * dt)
+                    pruned = False
                     for d in range(n_dof):
                         if scaled[p, d]:
                             fg = sf[d] / dg[p, d]
@@ -319,10 +335,10 @@ def score_pieces(
                         else:
                             fg = 0.0
                             sfy = sf[d]
-                        b0 = az_bz[p] * shared[t, k, s, d, 0] + fg - xf[p, idx, d, 0]
-                        b1 = shared[t, k, s, d, 1] - fg - xf[p, idx, d, 1]
-                        b2 = shared[t, k, s, d, 2] - xf[p, idx, d, 2]
-                        yy = y2[s, k, d] - 2.0 * sfy + ff[p, idx, d]
+                        b0 = az_bz[p] * shared[t, k, s, d, 0] + fg - factors[p, idx, d, 7]
+                        b1 = shared[t, k, s, d, 1] - fg - factors[p, idx, d, 8]
+                        b2 = shared[t, k, s, d, 2] - factors[p, idx, d, 9]
+                        yy = y2[s, k, d] - 2.0 * sfy + factors[p, idx, d, 10]
                         var = 1.0
                         if learned:
                             nz = noise[p, d]
@@ -337,13 +353,14 @@ def score_pieces(
                                 b0 += w * m
                                 b1 -= w * m
                                 yy += w * m * m
-                        c = factors[p, idx, d]
-                        if c[0] == 1.0:
+                        if factors[p, idx, d, 0] == 1.0:
                             # A = L L^T (factored once per primitive): b . theta = |L^-1 b|^2;
                             # theta itself is back-substituted only for a row that wins.
-                            z0 = b0 * c[4]
-                            z1 = (b1 - c[1] * z0) * c[5]
-                            z2 = (b2 - c[2] * z0 - c[3] * z1) * c[6]
+                            z0 = b0 * factors[p, idx, d, 4]
+                            z1 = (b1 - factors[p, idx, d, 1] * z0) * factors[p, idx, d, 5]
+                            z2 = (
+                                b2 - factors[p, idx, d, 2] * z0 - factors[p, idx, d, 3] * z1
+                            ) * factors[p, idx, d, 6]
                             sse = yy - (z0 * z0 + z1 * z1 + z2 * z2)
                             zs[d, 0] = z0
                             zs[d, 1] = z1
@@ -379,23 +396,32 @@ def score_pieces(
                             sse = 0.0
                         if learned:
                             chi_sum += sse / (h * var)
+                            # chi >= 0 for the DOF still to come: stop once this row
+                            # cannot beat the best row so far (the result is unchanged)
+                            bound = -0.5 * ((log_var[s, e] + chi_sum) / n_dof) - pen
+                            if d < n_dof - 1 and bound <= out_score[s, p, e]:
+                                pruned = True
+                                break
                         else:
                             total += np.log((sse / h + floor) / (scale * scale)) + log_2pie
+                    if pruned:
+                        continue
                     if learned:
                         total = log_var[s, e] + chi_sum
-                    score = -0.5 * (total / n_dof)
-                    if phase0[r] > 0.0:
-                        score -= offset_cost * phase0[r] / ((h - 1) * dt)
+                    score = -0.5 * (total / n_dof) - pen
                     if score > out_score[s, p, e]:
                         out_score[s, p, e] = score
                         out_row[s, p, e] = r
                         out_misfit[s, p, e] = chi_sum / n_dof if learned else np.nan
                         for d in range(n_dof):
-                            c = factors[p, idx, d]
-                            if c[0] == 1.0:
-                                t2 = zs[d, 2] * c[6]
-                                t1 = (zs[d, 1] - c[3] * t2) * c[5]
-                                t0 = (zs[d, 0] - c[1] * t1 - c[2] * t2) * c[4]
+                            if factors[p, idx, d, 0] == 1.0:
+                                t2 = zs[d, 2] * factors[p, idx, d, 6]
+                                t1 = (zs[d, 1] - factors[p, idx, d, 3] * t2) * factors[p, idx, d, 5]
+                                t0 = (
+                                    zs[d, 0]
+                                    - factors[p, idx, d, 1] * t1
+                                    - factors[p, idx, d, 2] * t2
+                                ) * factors[p, idx, d, 4]
                                 out_theta[s, p, e, d, 0] = t0
                                 out_theta[s, p, e, d, 1] = t1
                                 out_theta[s, p, e, d, 2] = t2
@@ -469,6 +495,8 @@ def bank_tables(
 @njit(cache=True, nogil=True)
 def factor_tables(
     xx: FloatArray,
+    xf: FloatArray,
+    ff: FloatArray,
     lo: NDArray[np.int64],
     hi: NDArray[np.int64],
     start: NDArray[np.int64],
@@ -485,7 +513,7 @@ def factor_tables(
 
     Parameters
     ----------
-    xx : ndarray, shape (total, n_dof, 6)
+    xx, xf, ff : ndarray, shapes (total, n_dof, 6 | 3) and (total, n_dof)
         From :func:`bank_tables`.
     lo, hi, start : ndarray of int, shape (n_rows,)
     taus : ndarray, shape (n_rows,)
@@ -498,12 +526,20 @@ def factor_tables(
 
     Returns
     -------
-    ndarray, shape (total, n_dof, 7)
-        ``ok, l10, l20, l21, 1/l00, 1/l11, 1/l22`` of ``A = L L^T``; ``ok = 0`` where the
-        matrix is too close to singular for the factor (the caller then eliminates).
+    ndarray, shape (total, n_dof, 12)
+        ``ok, l10, l20, l21, 1/l00, 1/l11, 1/l22`` of ``A = L L^T`` (``ok = 0`` where the
+        matrix is too close to singular for the factor: the caller then eliminates),
+        then ``sum X F`` (3), ``sum F^2`` and a pad: everything the scoring reads of one
+        entry, adjacent in memory.
     """
     total, n_dof = xx.shape[0], xx.shape[1]
-    out = np.zeros((total, n_dof, 7))
+    out = np.zeros((total, n_dof, 12))
+    for j in range(total):
+        for d in range(n_dof):
+            out[j, d, 7] = xf[j, d, 0]
+            out[j, d, 8] = xf[j, d, 1]
+            out[j, d, 9] = xf[j, d, 2]
+            out[j, d, 10] = ff[j, d]
     start_weight, velocity_prior, goal_prior = consts[0], consts[1], consts[2]
     for r in range(lo.shape[0]):
         duration = 1.0 / taus[r]

@@ -222,8 +222,6 @@ class BankStack:
         "force",
         "xx",
         "factors",
-        "xf",
-        "ff",
         "az_bz",
         "scaled",
         "dg",
@@ -319,7 +317,7 @@ class BankStack:
         factors = _cache_get(_factors, key)
         if factors is None:
             factors = factor_tables(
-                t.xx, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _CONSTS
+                t.xx, t.xf, t.ff, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _CONSTS
             )
             factors.setflags(write=False)
             _cache_put(_factors, key, factors, FACTOR_CACHE_SIZE)
@@ -327,8 +325,6 @@ class BankStack:
             "force": entry.force,
             "xx": entry.tables.xx,
             "factors": factors,
-            "xf": entry.tables.xf,
-            "ff": entry.tables.ff,
             "az_bz": np.float64(entry.az_bz),
             "scaled": entry.scaled,
             "dg": entry.delta_g,
@@ -494,8 +490,6 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             arr["force"],
             arr["xx"],
             arr["factors"],
-            arr["xf"],
-            arr["ff"],
             arr["az_bz"],
             arr["scaled"],
             arr["dg"],
