@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from engine import scoring
 from engine.candidates import smoothed_velocity
 from engine.primitive import Primitive
 from engine.response import response_bank
@@ -110,13 +111,23 @@ def cached_entry(
     Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
     so an edited primitive never reuses a stale entry.
     """
-    key = _entry_key(primitive, taus, n_steps, dt, phase0)
+    # the admissible windows follow the coverage limits at their current values
+    r_lo, r_hi = scoring.R_LO, scoring.R_HI
+    grid = hashlib.blake2b(digest_size=20)
+    for a in (taus, phase0):
+        grid.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    grid.update(repr((n_steps, float(dt), primitive.alpha_z, primitive.beta_z)).encode())
+    grid.update(repr((r_lo, r_hi)).encode())
+    key = hashlib.blake2b(
+        _entry_key(primitive, taus, n_steps, dt, phase0) + grid.digest(), digest_size=20
+    ).digest()
     with _entries_lock:
         hit = _entries.get(key)
         if hit is not None:
             _entries.move_to_end(key)
             return hit
-    entry = stack_entry(response_bank(primitive, taus, n_steps, dt, phase0), key=key)
+    bank = response_bank(primitive, taus, n_steps, dt, phase0)
+    entry = stack_entry(bank, r_lo, r_hi, key=key, grid=grid.digest())
     with _entries_lock:
         _entries[key] = entry
         while len(_entries) > ENTRY_CACHE_SIZE:

@@ -164,7 +164,8 @@ class StackEntry:
     shape (n_tau, n_dof, n_steps): one contiguous series per row and DOF), the tables and
     ``az_bz``, ``scaled``, ``delta_g`` are the primitive's own (see
     :class:`~engine.response.ResponseBank` and :class:`PieceTables`). ``key`` identifies
-    the content (empty: not to be cached).
+    the content (empty: not to be cached), ``grid`` the grid and gains (empty: compare
+    the arrays).
     """
 
     taus: FloatArray
@@ -180,6 +181,7 @@ class StackEntry:
     scaled: NDArray[np.bool_]
     delta_g: FloatArray
     key: bytes = b""
+    grid: bytes = b""
 
     @property
     def nbytes(self) -> int:
@@ -189,7 +191,12 @@ class StackEntry:
 
 
 def stack_entry(
-    bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI, *, key: bytes = b""
+    bank: ResponseBank,
+    r_lo: float = R_LO,
+    r_hi: float = R_HI,
+    *,
+    key: bytes = b"",
+    grid: bytes = b"",
 ) -> StackEntry:
     """The tables and responses of ``bank`` a :class:`BankStack` needs."""
     return StackEntry(
@@ -206,6 +213,7 @@ def stack_entry(
         scaled=bank.scaled,
         delta_g=bank.delta_g,
         key=key,
+        grid=grid,
     )
 
 
@@ -278,6 +286,8 @@ class BankStack:
     def compatible(self, entry: StackEntry) -> bool:
         """Whether ``entry`` is on this stack's grid with the same shared responses."""
         t = self._template
+        if entry.grid and t.grid:
+            return entry.grid == t.grid
         return (
             entry.dt == t.dt
             and entry.n_steps == t.n_steps
@@ -311,13 +321,13 @@ class BankStack:
         key = b""
         if entry.key:
             h = hashlib.blake2b(entry.key, digest_size=20)
-            for a in (nz, anc, m, np.array([self.learned])):
+            for a in (nz, anc, m, np.array([self.learned]), _consts()):
                 h.update(np.ascontiguousarray(a).tobytes())
             key = h.digest()
         factors = _cache_get(_factors, key)
         if factors is None:
             factors = factor_tables(
-                t.xx, t.xf, t.ff, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _CONSTS
+                t.xx, t.xf, t.ff, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _consts()
             )
             factors.setflags(write=False)
             _cache_put(_factors, key, factors, FACTOR_CACHE_SIZE)
@@ -375,7 +385,10 @@ class StackFits:
     misfit: FloatArray
 
 
-_CONSTS = np.array([START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST])
+def _consts() -> FloatArray:
+    """The model constants the kernels read, at their current values."""
+    return np.array([START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR])
+
 
 #: Starts scored together by one kernel call (bounds the shared sums' memory).
 START_BATCH = 16
@@ -496,7 +509,7 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             arr["noise"],
             arr["anchored"],
             arr["anchor"],
-            _CONSTS,
+            _consts(),
             int(p_from),
             score,
             row,

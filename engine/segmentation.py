@@ -273,12 +273,16 @@ def _candidate_scores(matcher, cands, pieces, params) -> FloatArray:
     out = np.full(cands.shape[0], np.nan)
     if not matcher.primitives:
         return out
+    requests, slots = [], []
     for p in pieces:
         inside = np.nonzero((cands > p.start) & (cands <= p.end + params.max_len))[0]
         span = cands[inside] - p.start
         ok = inside[(span >= params.min_len - 1) & (span <= params.max_len - 1)]
         ok = ok[np.isnan(out[ok])]
         if ok.shape[0]:
-            _, sc = matcher.match(p.start, cands[ok]).best()
-            out[ok] = sc
+            out[ok] = 0.0  # claimed by this piece (the first containing segment wins)
+            requests.append((p.start, cands[ok]))
+            slots.append(ok)
+    for ok, pm in zip(slots, matcher.match_many(requests), strict=True):
+        out[ok] = pm.best()[1]
     return out
