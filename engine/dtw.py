@@ -6,6 +6,12 @@ then compared by dynamic time warping with Euclidean local cost; the distance is
 warping cost divided by the length of the warping path (the normalised warping
 distance). As in the paper, the search is sequential: from the current start, the
 (candidate end, primitive) pair with the smallest distance is chosen.
+
+The distance is a plain double loop compiled by numba (cached on disk like the kernels
+of :mod:`engine.kernels`); ``tests/engine/test_dtw.py`` holds the naive reference it is
+tested against. ``dtaidistance`` is not used here: its C ``distance`` returns the square
+root of the summed *squared* local costs, with no path length, which is another
+quantity; ``benchmarks.speed`` times it beside this baseline.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 
 from engine.primitive import Primitive
@@ -40,36 +47,61 @@ def normalise(y: FloatArray) -> FloatArray:
 def dtw_distance(a: FloatArray, b: FloatArray) -> float:
     """Normalised DTW distance: accumulated Euclidean cost / warping-path length.
 
+    The warping path is the one of least accumulated cost; among equal costs the step
+    from the diagonal is preferred, then the one from ``(i - 1, j)``, then ``(i, j - 1)``.
+
     Parameters
     ----------
     a : ndarray, shape (n, n_dof)
     b : ndarray, shape (m, n_dof)
+
+    Raises
+    ------
+    ValueError
+        When ``a`` and ``b`` are not 2-D with the same number of DOF, or one is empty.
     """
-    n, m = a.shape[0], b.shape[0]
-    cost = np.sqrt(((a[:, None, :] - b[None, :, :]) ** 2).sum(-1))
-    acc = np.full((n + 1, m + 1), np.inf)
-    steps = np.zeros((n + 1, m + 1))
-    acc[0, 0] = 0.0
-    for i in range(1, n + 1):
-        prev = acc[i - 1]
-        prev_steps = steps[i - 1]
-        row = acc[i]
-        row_steps = steps[i]
-        ci = cost[i - 1]
-        # diagonal and vertical moves vectorised; horizontal moves need the running row
-        diag = prev[:-1]
-        up = prev[1:]
-        best = np.minimum(diag, up)
-        best_steps = np.where(diag <= up, prev_steps[:-1], prev_steps[1:])
-        for j in range(1, m + 1):
-            left = row[j - 1]
-            if left < best[j - 1]:
-                row[j] = left + ci[j - 1]
-                row_steps[j] = row_steps[j - 1] + 1
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    b = np.ascontiguousarray(b, dtype=np.float64)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] != b.shape[1]:
+        raise ValueError(
+            f"a and b must have shapes (n, n_dof) and (m, n_dof), got {a.shape} and {b.shape}"
+        )
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        raise ValueError(f"a and b must have samples, got shapes {a.shape} and {b.shape}")
+    return float(_normalised_dtw(a, b))
+
+
+@njit(cache=True, nogil=True)
+def _normalised_dtw(a: FloatArray, b: FloatArray) -> float:  # pragma: no cover - compiled
+    """Compiled double loop behind :func:`dtw_distance` (two rows of cost and length)."""
+    n, m, n_dof = a.shape[0], b.shape[0], a.shape[1]
+    prev = np.full(m + 1, np.inf)
+    prev_steps = np.zeros(m + 1)
+    row = np.empty(m + 1)
+    row_steps = np.empty(m + 1)
+    prev[0] = 0.0
+    for i in range(n):
+        row[0] = np.inf
+        row_steps[0] = 0.0
+        for j in range(m):
+            sq = 0.0
+            for d in range(n_dof):
+                diff = a[i, d] - b[j, d]
+                sq += diff * diff
+            diag = prev[j]
+            up = prev[j + 1]
+            left = row[j]
+            if diag <= up and diag <= left:
+                best, steps = diag, prev_steps[j]
+            elif up <= left:
+                best, steps = up, prev_steps[j + 1]
             else:
-                row[j] = best[j - 1] + ci[j - 1]
-                row_steps[j] = best_steps[j - 1] + 1
-    return float(acc[n, m] / steps[n, m])
+                best, steps = left, row_steps[j]
+            row[j + 1] = best + np.sqrt(sq)
+            row_steps[j + 1] = steps + 1.0
+        prev, row = row, prev
+        prev_steps, row_steps = row_steps, prev_steps
+    return prev[m] / prev_steps[m]
 
 
 def dtw_segment(
@@ -81,7 +113,7 @@ def dtw_segment(
     max_len: int,
 ) -> list[DTWPiece]:
     """Sequential DTW segmentation over the candidate nodes (complete library only)."""
-    templates = [normalise(p.template) for p in library]
+    templates = [np.ascontiguousarray(normalise(p.template)) for p in library]
     pieces: list[DTWPiece] = []
     start = 0
     while True:
@@ -91,9 +123,9 @@ def dtw_segment(
             break
         best = (np.inf, -1, -1)
         for e in ends:
-            piece = normalise(y[start : e + 1])
+            piece = np.ascontiguousarray(normalise(y[start : e + 1]))
             for m, tpl in enumerate(templates):
-                d = dtw_distance(piece, tpl)
+                d = _normalised_dtw(piece, tpl)
                 if d < best[0]:
                     best = (d, int(e), m)
         pieces.append(DTWPiece(start, best[1], best[2], -best[0]))

@@ -1,4 +1,8 @@
-"""The DTW baseline's normalised warping distance (engine.dtw) against a naive loop."""
+"""The DTW baseline's normalised warping distance (engine.dtw) against a naive loop.
+
+``_naive_dtw`` is the oracle: the compiled double loop of :func:`engine.dtw.dtw_distance`
+must give the same accumulated cost and path length, tie-breaks included.
+"""
 
 from __future__ import annotations
 
@@ -45,6 +49,27 @@ def test_dtw_distance_tie_break_against_naive_reference(seed):
     a = rng.integers(0, 3, (12, 1)).astype(float)
     b = rng.integers(0, 3, (15, 1)).astype(float)
     assert dtw_distance(a, b) == pytest.approx(_naive_dtw(a, b), rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_dtw_distance_against_naive_reference_at_benchmark_sizes(seed):
+    """3-DOF pieces of the benchmark's sizes (a window of up to 300 samples, a template of
+    ~150), normalised as the baseline does: equal to the triple loop (1e-12)."""
+    rng = np.random.default_rng(200 + seed)
+    a = normalise(np.cumsum(rng.standard_normal((int(rng.integers(200, 300)), 3)), axis=0))
+    b = normalise(np.cumsum(rng.standard_normal((int(rng.integers(90, 160)), 3)), axis=0))
+    assert dtw_distance(a, b) == pytest.approx(_naive_dtw(a, b), rel=1e-12)
+
+
+def test_dtw_distance_rejects_mismatched_shapes():
+    """Different numbers of DOF, 1-D input or an empty sequence raise ValueError."""
+    a = np.zeros((5, 2))
+    with pytest.raises(ValueError, match="n_dof"):
+        dtw_distance(a, np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="n_dof"):
+        dtw_distance(a, np.zeros(5))
+    with pytest.raises(ValueError, match="samples"):
+        dtw_distance(a, np.zeros((0, 2)))
 
 
 def test_dtw_exact_small_case():
