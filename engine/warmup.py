@@ -1,8 +1,9 @@
 """Compile the engine's numba kernels ahead of the first segmentation.
 
-The kernels in :mod:`engine.kernels` are compiled on first use (about 4 s) and cached on
-disk; :func:`warm_up` triggers that on a tiny synthetic primitive, so a container image
-or a worker process can pay it before the first job arrives.
+The kernels in :mod:`engine.kernels` (and the DTW baseline's distance in
+:mod:`engine.dtw`) are compiled on first use (about 4 s) and cached on disk;
+:func:`warm_up` triggers that on a tiny synthetic primitive, so a container image or a
+worker process can pay it before the first job arrives.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import time
 
 import numpy as np
 
+from engine.dtw import dtw_distance
 from engine.primitive import Primitive
 from engine.response import response_bank
 from engine.scoring import fit_piece_ends, tau_grid
@@ -40,4 +42,5 @@ def warm_up() -> float:
     fit_piece_ends(
         bank, y, lengths, 1.0, noise=prim.noise, anchored=~prim.scaled, anchor=prim.delta_g
     )
+    dtw_distance(y[:3], y[:5])
     return time.perf_counter() - t0

@@ -6,6 +6,10 @@ must give the same accumulated cost and path length, tie-breaks included.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -108,3 +112,17 @@ def test_normalise_translates_to_origin_and_divides_by_extent():
     np.testing.assert_allclose(z[0], 0.0)
     assert np.ptp(z, axis=0).max() == pytest.approx(1.0)
     np.testing.assert_allclose(normalise(1000 * y + 5), z, atol=1e-12)
+
+
+def test_warm_up_compiles_the_dtw_kernel():
+    """engine.warm_up compiles the baseline's distance too (a DTW job pays no compile);
+    checked in a fresh interpreter, where nothing else has called it yet."""
+    code = (
+        "from engine.dtw import _normalised_dtw\n"
+        "from engine.warmup import warm_up\n"
+        "assert not _normalised_dtw.signatures\n"
+        "warm_up()\n"
+        "assert _normalised_dtw.signatures\n"
+    )
+    root = Path(__file__).resolve().parents[2]
+    subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
