@@ -1,6 +1,14 @@
-"""The DTW baseline's normalised warping distance (engine.dtw) against a naive loop."""
+"""The DTW baseline's normalised warping distance (engine.dtw) against a naive loop.
+
+``_naive_dtw`` is the oracle: the compiled double loop of :func:`engine.dtw.dtw_distance`
+must give the same accumulated cost and path length, tie-breaks included.
+"""
 
 from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -47,6 +55,27 @@ def test_dtw_distance_tie_break_against_naive_reference(seed):
     assert dtw_distance(a, b) == pytest.approx(_naive_dtw(a, b), rel=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(2))
+def test_dtw_distance_against_naive_reference_at_benchmark_sizes(seed):
+    """3-DOF pieces of the benchmark's sizes (a window of up to 300 samples, a template of
+    ~150), normalised as the baseline does: equal to the triple loop (1e-12)."""
+    rng = np.random.default_rng(200 + seed)
+    a = normalise(np.cumsum(rng.standard_normal((int(rng.integers(200, 300)), 3)), axis=0))
+    b = normalise(np.cumsum(rng.standard_normal((int(rng.integers(90, 160)), 3)), axis=0))
+    assert dtw_distance(a, b) == pytest.approx(_naive_dtw(a, b), rel=1e-12)
+
+
+def test_dtw_distance_rejects_mismatched_shapes():
+    """Different numbers of DOF, 1-D input or an empty sequence raise ValueError."""
+    a = np.zeros((5, 2))
+    with pytest.raises(ValueError, match="n_dof"):
+        dtw_distance(a, np.zeros((5, 3)))
+    with pytest.raises(ValueError, match="n_dof"):
+        dtw_distance(a, np.zeros(5))
+    with pytest.raises(ValueError, match="samples"):
+        dtw_distance(a, np.zeros((0, 2)))
+
+
 def test_dtw_exact_small_case():
     """a = (0, 1, 2), b = (0, 2): the best path has 3 cells and cost 0 + 1 + 0."""
     a = np.array([[0.0], [1.0], [2.0]])
@@ -83,3 +112,17 @@ def test_normalise_translates_to_origin_and_divides_by_extent():
     np.testing.assert_allclose(z[0], 0.0)
     assert np.ptp(z, axis=0).max() == pytest.approx(1.0)
     np.testing.assert_allclose(normalise(1000 * y + 5), z, atol=1e-12)
+
+
+def test_warm_up_compiles_the_dtw_kernel():
+    """engine.warm_up compiles the baseline's distance too (a DTW job pays no compile);
+    checked in a fresh interpreter, where nothing else has called it yet."""
+    code = (
+        "from engine.dtw import _normalised_dtw\n"
+        "from engine.warmup import warm_up\n"
+        "assert not _normalised_dtw.signatures\n"
+        "warm_up()\n"
+        "assert _normalised_dtw.signatures\n"
+    )
+    root = Path(__file__).resolve().parents[2]
+    subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
