@@ -104,12 +104,20 @@ def _entry_key(
 
 
 def cached_entry(
-    primitive: Primitive, taus: FloatArray, n_steps: int, dt: float, phase0: FloatArray
+    primitive: Primitive,
+    taus: FloatArray,
+    n_steps: int,
+    dt: float,
+    phase0: FloatArray,
+    *,
+    cache: bool = True,
 ) -> StackEntry:
     """The :class:`~engine.scoring.StackEntry` of ``primitive`` on a grid, memoised.
 
     Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
-    so an edited primitive never reuses a stale entry.
+    so an edited primitive never reuses a stale entry. With ``cache=False`` (a primitive
+    learned in this run, unlikely to recur) nothing is kept and the entry has no key, so
+    neither its factor tables nor stacks holding it are memoised either.
     """
     # the admissible windows follow the coverage limits at their current values
     r_lo, r_hi = scoring.R_LO, scoring.R_HI
@@ -121,6 +129,9 @@ def cached_entry(
     key = hashlib.blake2b(
         _entry_key(primitive, taus, n_steps, dt, phase0) + grid.digest(), digest_size=20
     ).digest()
+    if not cache:
+        bank = response_bank(primitive, taus, n_steps, dt, phase0)
+        return stack_entry(bank, r_lo, r_hi, grid=grid.digest())
     with _entries_lock:
         hit = _entries.get(key)
         if hit is not None:
@@ -163,10 +174,12 @@ class LibraryMatcher:
         self._where: list[tuple[int, int]] = []
         self._cache: dict[tuple[int, tuple[int, ...]], PieceMatches] = {}
 
-    def add(self, primitive: Primitive) -> None:
+    def add(self, primitive: Primitive, *, cache: bool = True) -> None:
         """Add a primitive (its responses are computed once, here).
 
         Cached matches stay valid: only the new primitive's rows are computed later.
+        ``cache=False`` keeps its tables out of the memo shared between runs (for
+        primitives learned in this run).
         """
         n = self.taus.shape[0]
         entry = cached_entry(
@@ -175,8 +188,15 @@ class LibraryMatcher:
             self.max_len,
             self.dt,
             np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
+            cache=cache,
         )
-        s_i = next((i for i, st in enumerate(self._stacks) if st.compatible(entry)), None)
+        # A primitive learned in this run gets a stack of its own: growing a shared one
+        # would copy every primitive's tables again for each primitive learned.
+        s_i = (
+            next((i for i, st in enumerate(self._stacks) if st.compatible(entry)), None)
+            if cache
+            else None
+        )
         if s_i is None:
             self._stacks.append(BankStack(entry, learned=self.learned_noise))
             s_i = len(self._stacks) - 1

@@ -259,6 +259,9 @@ class BankStack:
         np.maximum.at(self.klim, self.base, np.where(count > 0, self.hi + 1, 0))
         self.n_dof = entry.force.shape[1]
         self._parts: dict[str, list[np.ndarray]] = {name: [] for name in self._FIELDS}
+        # stacked arrays already in _parts (their first element), by field
+        self._base: dict[str, np.ndarray] = {}
+        self._n = 0
         self._keys: list[bytes] = []
         self._stacked: dict[str, np.ndarray] | None = None
         self._template = entry
@@ -267,21 +270,24 @@ class BankStack:
         """The per-primitive arrays stacked (computed once after each append).
 
         Stacks of content-keyed entries are memoised (:data:`STACK_CACHE_SIZE`), so a
-        library segmenting many recordings is stacked once.
+        library segmenting many recordings is stacked once. The stack keeps one copy:
+        after stacking, the stacked arrays replace the per-primitive parts.
         """
         if self._stacked is None:
             key = tuple(self._keys) if all(self._keys) else None
             hit = _cache_get(_stacks, key)
             if hit is None:
-                hit = {k: np.stack(v) for k, v in self._parts.items()}
+                hit = {k: _stack(v, self._base.get(k)) for k, v in self._parts.items()}
                 for a in hit.values():
                     a.setflags(write=False)
                 _cache_put(_stacks, key, hit, STACK_CACHE_SIZE)
             self._stacked = hit
+            self._base = dict(hit)
+            self._parts = {k: [v] for k, v in hit.items()}
         return self._stacked
 
     def __len__(self) -> int:
-        return len(self._parts["force"])
+        return self._n
 
     def compatible(self, entry: StackEntry) -> bool:
         """Whether ``entry`` is on this stack's grid with the same shared responses."""
@@ -345,7 +351,15 @@ class BankStack:
         for k, v in values.items():
             self._parts[k].append(v)
         self._keys.append(key)
+        self._n += 1
         self._stacked = None
+
+
+def _stack(parts: list[np.ndarray], base: np.ndarray | None) -> np.ndarray:
+    """Stack per-primitive arrays; ``base``, if among them, is already stacked."""
+    if len(parts) == 1 and parts[0] is base:
+        return base
+    return np.concatenate([p if p is base else np.asarray(p)[None] for p in parts])
 
 
 #: Stacked libraries and factor tables kept between segmentations (content-keyed).
@@ -391,7 +405,7 @@ def _consts() -> FloatArray:
 
 
 #: Starts scored together by one kernel call (bounds the shared sums' memory).
-START_BATCH = 16
+START_BATCH = 8
 
 
 def fit_stack_starts(

@@ -144,7 +144,7 @@ def segment(
             n_basis=options.n_basis,
         )
         learned.append(prim)
-        matcher.add(prim)
+        matcher.add(prim, cache=False)
         return len(matcher.primitives) - 1
 
     if options.search == "global":
