@@ -85,7 +85,7 @@ class FitsView:
 
 #: Most primitives whose stack entries are kept between segmentations (about 4-10 MB each
 #: on the default 2D grid): a library used for many recordings is simulated once.
-ENTRY_CACHE_SIZE = 24
+ENTRY_CACHE_SIZE = 64
 _entries: OrderedDict[bytes, StackEntry] = OrderedDict()
 _entries_lock = threading.Lock()
 

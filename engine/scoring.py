@@ -364,7 +364,7 @@ def _stack(parts: list[np.ndarray], base: np.ndarray | None) -> np.ndarray:
 
 #: Stacked libraries and factor tables kept between segmentations (content-keyed).
 STACK_CACHE_SIZE = 2
-FACTOR_CACHE_SIZE = 24
+FACTOR_CACHE_SIZE = 64
 _stacks: OrderedDict[tuple[bytes, ...], dict[str, np.ndarray]] = OrderedDict()
 _factors: OrderedDict[bytes, FloatArray] = OrderedDict()
 _cache_lock = threading.Lock()
@@ -404,8 +404,15 @@ def _consts() -> FloatArray:
     return np.array([START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR])
 
 
-#: Starts scored together by one kernel call (bounds the shared sums' memory).
-START_BATCH = 8
+#: Bytes of shared sums one kernel call may hold: starts are scored in batches of as many
+#: as fit (at least 4, at most 32); more starts per call reuse each row of the banks more.
+SHARED_BUDGET = 24 * 2**20
+
+
+def start_batch(stack: BankStack, n_max: int) -> int:
+    """Starts per kernel call for pieces of up to ``n_max`` samples."""
+    per_start = stack.step.shape[0] * n_max * stack.n_dof * 3 * 8
+    return int(min(32, max(4, SHARED_BUDGET // max(per_start, 1))))
 
 
 def fit_stack_starts(
@@ -439,13 +446,15 @@ def fit_stack_starts(
         One per start, arrays of shape (n_prim, n_ends_of_that_start, ...).
     """
     out: list[StackFits] = []
-    for c in range(0, len(starts), START_BATCH):
+    n_max = max((int(np.max(lens)) for lens in lengths if len(lens)), default=1)
+    batch = start_batch(stack, n_max)
+    for c in range(0, len(starts), batch):
         out.extend(
             _fit_batch(
                 stack,
                 y,
-                list(starts[c : c + START_BATCH]),
-                list(lengths[c : c + START_BATCH]),
+                list(starts[c : c + batch]),
+                list(lengths[c : c + batch]),
                 scale,
                 velocities,
                 p_from,
