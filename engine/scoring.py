@@ -31,6 +31,7 @@ scores as well as a whole right one.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import threading
 from collections import OrderedDict
@@ -264,7 +265,15 @@ class BankStack:
         self._n = 0
         self._keys: list[bytes] = []
         self._stacked: dict[str, np.ndarray] | None = None
-        self._template = entry
+        # what compatible() compares, without the tables (the stack keeps its own copy)
+        empty = np.empty(0)
+        slim = {
+            "force": empty,
+            "tables": dataclasses.replace(entry.tables, xx=empty, xf=empty, ff=empty),
+        }
+        if entry.grid:  # compared by key: the shared responses need not be kept
+            slim.update(step=empty, hom_p=empty, hom_v=empty)
+        self._template = dataclasses.replace(entry, **slim)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The per-primitive arrays stacked (computed once after each append).
@@ -357,8 +366,8 @@ class BankStack:
 
 def _stack(parts: list[np.ndarray], base: np.ndarray | None) -> np.ndarray:
     """Stack per-primitive arrays; ``base``, if among them, is already stacked."""
-    if len(parts) == 1 and parts[0] is base:
-        return base
+    if len(parts) == 1:
+        return base if parts[0] is base else np.asarray(parts[0])[None]  # a view, no copy
     return np.concatenate([p if p is base else np.asarray(p)[None] for p in parts])
 
 
