@@ -289,18 +289,8 @@ def score_pieces(
                     e1 += 1
                 e_lo[s] = e0
                 e_hi[s] = e1
-                for e in range(e0, e1):
-                    if lengths[s, e] > h_all and not _hopeless(
-                        learned,
-                        phase0[r],
-                        lengths[s, e],
-                        dt,
-                        offset_cost,
-                        log_var[s, e],
-                        n_dof,
-                        out_score[s, p, e],
-                    ):
-                        h_all = lengths[s, e]
+                if e1 > e0 and lengths[s, e1 - 1] > h_all:
+                    h_all = lengths[s, e1 - 1]
             if h_all == 0:
                 continue
             # running sums of force * y for all starts at once (starts innermost: the
@@ -328,17 +318,6 @@ def score_pieces(
             for s in range(n_starts):
                 for e in range(e_lo[s], e_hi[s]):
                     h = lengths[s, e]
-                    if h > h_all or _hopeless(
-                        learned,
-                        phase0[r],
-                        h,
-                        dt,
-                        offset_cost,
-                        log_var[s, e],
-                        n_dof,
-                        out_score[s, p, e],
-                    ):
-                        continue
                     for d in range(n_dof):
                         sf[d] = cum[d, h - 1, s]
                     k = h - 1
@@ -449,19 +428,6 @@ def score_pieces(
                             else:
                                 for i in range(3):
                                     out_theta[s, p, e, d, i] = th[d, i]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _hopeless(learned, phase0, h, dt, offset_cost, log_var, n_dof, best) -> bool:
-    """Whether a row starting ``phase0`` into the movement cannot beat ``best``.
-
-    Its score is at most the noise level minus the offset cost (the reduced chi-square
-    is not negative), so such rows are skipped without changing the result.
-    """
-    if not learned or phase0 <= 0.0:
-        return False
-    pen = offset_cost * phase0 / ((h - 1) * dt)
-    return -0.5 * ((log_var + 0.0) / n_dof) - pen <= best
 
 
 @njit(cache=True, nogil=True)
