@@ -73,14 +73,18 @@ def rollout(
 def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> FloatArray:
     """Regenerate a recognised segment at its fitted ``tau``, goal and start.
 
+    The movement is rolled out from ``segment.fit_start`` (where the fitted start state
+    applies) and the samples from ``segment.start`` on are returned.
+
     Returns
     -------
     ndarray, shape (segment.end - segment.start, n_dof)
     """
-    n = segment.end - segment.start
+    first = segment.start if segment.fit_start is None else segment.fit_start
+    n = segment.end - first
     p0 = np.asarray(segment.p0 if segment.p0 else segment.goal, dtype=float)
     v0 = np.asarray(segment.v0, dtype=float) if segment.v0 else None
-    return rollout(
+    path = rollout(
         primitive,
         start=p0,
         goal=np.asarray(segment.goal),
@@ -90,3 +94,4 @@ def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> Floa
         start_velocity=v0,
         phase0=segment.phase0,
     )
+    return path[segment.start - first :]

@@ -68,7 +68,11 @@ class Segment:
     ``1/tau``), ``goal`` the fitted goal per DOF, ``score`` the normalised per-sample
     log-likelihood (DMP) or the negated normalised warping distance (DTW). ``p0`` and
     ``v0`` are the fitted start position and velocity (units, units/s), ``phase0`` the
-    fraction of the movement already done at ``start`` (co-articulation).
+    fraction of the movement already done at ``fit_start`` (co-articulation).
+    ``fit_start`` is the sample where the fitted start state applies: the piece the search
+    chose begins there; ``start`` lies later when the cut was moved to the middle of the
+    overlap of two co-articulated movements (see :func:`engine.segmentation.overlap_cuts`).
+    ``None`` means ``start``.
     """
 
     start: int
@@ -84,6 +88,7 @@ class Segment:
     p0: tuple[float, ...] = ()
     v0: tuple[float, ...] = ()
     phase0: float = 0.0
+    fit_start: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -99,6 +104,7 @@ class Segment:
             "tau": self.tau,
             "goal": list(self.goal),
             "phase0": self.phase0,
+            "fit_start": self.start if self.fit_start is None else self.fit_start,
         }
 
 

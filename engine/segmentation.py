@@ -10,6 +10,7 @@ recognised as the learned primitive.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -153,24 +154,30 @@ def segment(
         pieces = _greedy(matcher, nodes, params, options, learn, progress, n)
     if options.refine:
         pieces = refine_cuts(matcher, pieces, params)
+    # The greedy search ends pieces early by design (it takes the longest piece that
+    # stays well explained), so its covers say nothing about an overlap: nodes as they are.
+    cuts = (
+        overlap_cuts(pieces, dt)
+        if options.search == "global"
+        else [p.start for p in pieces] + [pieces[-1].end]
+    )
     segs = []
     for i, p in enumerate(pieces):
         prim = matcher.primitives[p.primitive]
-        segs.append(
-            _segment_of(
-                p.start,
-                p.end,
-                n,
-                dt,
-                prim,
-                p.primitive >= n_lib,
-                p.score,
-                p.tau,
-                p.theta,
-                last=i == len(pieces) - 1,
-                phase0=p.phase0,
-            )
+        seg = _segment_of(
+            cuts[i],
+            cuts[i + 1],
+            n,
+            dt,
+            prim,
+            p.primitive >= n_lib,
+            p.score,
+            p.tau,
+            p.theta,
+            last=i == len(pieces) - 1,
+            phase0=p.phase0,
         )
+        segs.append(replace(seg, fit_start=int(p.start)))
     scores = _candidate_scores(matcher, cands, pieces, params)
     if progress:
         progress(1.0)
@@ -245,6 +252,34 @@ def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
     if not library:
         return None
     return np.median(np.stack([p.noise for p in library]), axis=0)
+
+
+def overlap_cuts(pieces: Sequence[Piece], dt: float) -> list[int]:
+    """Boundaries to report: the search's nodes, moved into co-articulation overlaps.
+
+    When a piece starts at the very beginning of its movement (``phase0 = 0``) while the
+    previous piece's fitted movement is not finished at that node (it covers less than
+    all of its duration), the two movements overlap from the node to the previous
+    movement's fitted end, ``(1 - cover) / tau`` later. The cut is reported at the
+    middle of that overlap, which is where the fixtures (and a person marking the
+    recording) put the boundary of co-articulated movements; with movements joined end
+    to end the cover is about 1 and the node stays.
+
+    Returns
+    -------
+    list of int, length ``len(pieces) + 1``
+        ``cuts[i]`` is where piece ``i`` is reported to start, ``cuts[-1]`` the last end.
+    """
+    cuts = [int(p.start) for p in pieces] + [int(pieces[-1].end)] if pieces else [0]
+    for i in range(len(pieces) - 1):
+        prev, nxt = pieces[i], pieces[i + 1]
+        if prev.tau <= 0 or nxt.tau <= 0 or nxt.phase0 != 0.0:
+            continue
+        node = int(prev.end)
+        cover = prev.phase0 + prev.tau * (node - prev.start) * dt
+        tail = max(0.0, (1.0 - cover) / prev.tau / dt)  # samples to the previous end
+        cuts[i + 1] = min(int(round(node + tail / 2)), int(nxt.end) - 1)
+    return cuts
 
 
 def _segment_of(
