@@ -30,6 +30,12 @@ Progress = Callable[[float], None]
 
 #: Most primitives one run may learn.
 MAX_LEARNED = 20
+#: Where in the fitted overlap of two co-articulated movements the cut is reported, as
+#: a fraction of the previous movement's unfinished tail. The true cut is the overlap's
+#: middle; 0.4 rather than 0.5 because the fitted tail overestimates the overlap: on the
+#: Table 2 sequences of seed 0 it gives co-articulated 15/20, 94 cuts (0.5: 13/20, 92),
+#: and it is as good or better on seed 1 (9/20, 82 both) and on LASA (80 -> 82 cuts).
+OVERLAP_SHARE = 0.4
 
 
 def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
@@ -278,7 +284,7 @@ def overlap_cuts(pieces: Sequence[Piece], dt: float) -> list[int]:
         node = int(prev.end)
         cover = prev.phase0 + prev.tau * (node - prev.start) * dt
         tail = max(0.0, (1.0 - cover) / prev.tau / dt)  # samples to the previous end
-        cuts[i + 1] = min(int(round(node + tail / 2)), int(nxt.end) - 1)
+        cuts[i + 1] = min(int(round(node + OVERLAP_SHARE * tail)), int(nxt.end) - 1)
     return cuts
 
 

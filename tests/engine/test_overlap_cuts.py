@@ -9,7 +9,7 @@ import pytest
 
 from engine.reproduction import reproduce_segment
 from engine.search import Piece
-from engine.segmentation import overlap_cuts, segment
+from engine.segmentation import OVERLAP_SHARE, overlap_cuts, segment
 from fixtures.sequences import make_sequence
 
 DT = 0.01
@@ -22,9 +22,11 @@ def _piece(start: int, end: int, tau: float, phase0: float = 0.0) -> Piece:
 
 def test_cut_moves_to_the_middle_of_the_unfinished_tail():
     """Previous movement fitted 1 s long but cut at 0.8 s, next starting at its beginning:
-    the movements overlap for 0.2 s after the node, so the cut moves 0.1 s (10 samples)."""
+    the movements overlap for 0.2 s (20 samples) after the node; the cut moves into it."""
     pieces = [_piece(0, 80, 1.0), _piece(80, 180, 1.0)]
-    assert overlap_cuts(pieces, DT) == [0, 90, 180]
+    cuts = overlap_cuts(pieces, DT)
+    assert cuts == [0, 80 + round(OVERLAP_SHARE * 20), 180]
+    assert 80 < cuts[1] <= 90
 
 
 def test_movements_joined_end_to_end_keep_their_node():
