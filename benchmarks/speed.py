@@ -36,7 +36,8 @@ Sections:
 ``memory``
     In a child process, so the peak is its own: segment a 10-minute, 100 Hz, 3-DOF
     recording (kitchen movements chained, :func:`fixtures.sequences.make_sequence`) with
-    the kitchen library; peak resident memory (``ru_maxrss``) and wall time.
+    the kitchen library (:mod:`benchmarks.speed_memory`); peak resident memory
+    (``VmHWM``) and wall time.
 
 ``--quick`` runs 2 sequences, 1 repeat and a 1-minute recording for the memory section
 (well under a minute in all).
@@ -46,9 +47,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -59,10 +58,11 @@ import numpy as np
 
 import engine
 import engine.matching
+from benchmarks.speed_dtw import dtaidistance_backend, dtw_pairs, nodes_of, sequential_match
+from benchmarks.speed_memory import MEMORY_DT, kitchen_library
 from benchmarks.table2 import build_sequences
 from engine.dtw import normalise
 from fixtures import drawing, kitchen
-from fixtures.sequences import make_sequence
 
 TARGETS = {
     "samples_per_second_2d": 20_000.0,
@@ -75,7 +75,6 @@ LIBRARY_SIZES = (1, 5, 10, 20, 40)
 LENGTH_FACTORS = (1, 2, 4, 8)
 WINDOWS = (1.5, 3.0, 6.0)
 MEMORY_SECONDS = 600.0
-MEMORY_DT = 0.01
 
 
 def _met(ok: bool) -> str:
@@ -145,78 +144,12 @@ def drawing_library(size: int = 10) -> list[engine.Primitive]:
     return out
 
 
-def kitchen_library() -> list[engine.Primitive]:
-    demos, dt = kitchen.library_demonstrations(0)
-    return [engine.train_primitive(v, dt, name=k) for k, v in demos.items()]
-
-
 def join(recordings: Sequence[np.ndarray]) -> np.ndarray:
     """Recordings end to end, each translated to start where the previous one ended."""
     parts = [recordings[0]]
     for y in recordings[1:]:
         parts.append(y[1:] - y[0] + parts[-1][-1])
     return np.vstack(parts)
-
-
-def nodes_of(y: np.ndarray, dt: float) -> np.ndarray:
-    """The candidate nodes :func:`engine.segment` searches: candidates, first and last sample."""
-    cands = engine.candidate_points(y, dt)
-    return np.unique(np.concatenate([[0], cands, [y.shape[0] - 1]])).astype(np.int64)
-
-
-def _window(options: engine.SegmentOptions, dt: float) -> tuple[int, int]:
-    return (
-        int(np.ceil(options.min_duration / dt)) + 1,
-        int(np.floor(options.max_duration / dt)) + 1,
-    )
-
-
-def dtw_pairs(
-    y: np.ndarray, dt: float, starts: Sequence[int], options: engine.SegmentOptions
-) -> list[tuple[int, np.ndarray]]:
-    """(start, admissible ends) for each start, over the candidate nodes of ``y``."""
-    nodes = nodes_of(y, dt)
-    min_len, max_len = _window(options, dt)
-    out = []
-    for s in starts:
-        span = nodes - s
-        ends = nodes[(span >= min_len - 1) & (span <= max_len - 1)]
-        if ends.shape[0]:
-            out.append((int(s), ends))
-    return out
-
-
-def sequential_match(
-    y: np.ndarray,
-    pairs: Sequence[tuple[int, np.ndarray]],
-    templates: Sequence[np.ndarray],
-    distance: Callable[[np.ndarray, np.ndarray], float],
-) -> list[tuple[int, int]]:
-    """The baseline's inner loop with ``distance``: the best (end, template) per start."""
-    chosen = []
-    for start, ends in pairs:
-        best = (math.inf, -1, -1)
-        for e in ends:
-            piece = np.ascontiguousarray(normalise(y[start : e + 1]))
-            for m, tpl in enumerate(templates):
-                d = distance(piece, tpl)
-                if d < best[0]:
-                    best = (d, int(e), m)
-        chosen.append(best[1:])
-    return chosen
-
-
-def dtaidistance_backend() -> tuple[Callable[[np.ndarray, np.ndarray], float] | None, str]:
-    """dtaidistance's C multi-DOF DTW, or ``None`` with the reason it is unavailable."""
-    try:
-        from dtaidistance import dtw, dtw_ndim
-    except ImportError as exc:
-        return None, f"dtaidistance is not installed ({exc})"
-    if not dtw.try_import_c():
-        return None, "dtaidistance is installed without its C library"
-    import dtaidistance
-
-    return dtw_ndim.distance_fast, f"dtaidistance {dtaidistance.__version__} (C)"
 
 
 def run_throughput(args, lib2d, seqs, lib3d, coffee, report) -> None:
@@ -414,60 +347,6 @@ def run_scaling(args, seqs, report) -> None:
     report["scaling"] = out
 
 
-def memory_recording(seconds: float, dt: float = MEMORY_DT, seed: int = 0) -> np.ndarray:
-    """``seconds`` of chained kitchen movements at ``1 / dt`` Hz, shape (n, 3)."""
-    n = int(round(seconds / dt))
-    insts = kitchen.instances(seed + 2000, 5, dt=dt)
-    rng = np.random.default_rng([seed, 61])
-    names = sorted(insts)
-    # kitchen movements last 0.9-1.7 s, drawn at 0.75-1.3 times that: 0.6 s at least
-    n_seg = int(seconds / 0.6) + 2
-    labels = [names[i] for i in rng.integers(0, len(names), n_seg)]
-    y = make_sequence(insts, dt, rng, labels=labels).positions
-    if y.shape[0] < n:  # pragma: no cover - n_seg is chosen to be enough
-        raise RuntimeError(f"chained {y.shape[0]} samples, wanted {n}")
-    return y[:n]
-
-
-def peak_rss_mb() -> float:
-    """Peak resident memory of this process in MiB.
-
-    ``VmHWM`` of ``/proc/self/status`` where there is one: Linux carries ``ru_maxrss``
-    over ``fork`` and ``execve``, so a child started by a large parent would report at
-    least the parent's size; ``VmHWM`` belongs to the child's own address space.
-    Elsewhere ``getrusage(RUSAGE_SELF).ru_maxrss`` (KiB on Linux).
-    """
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
-def memory_child(seconds: float) -> dict:
-    """Run in the child: segment the long recording, return peak RSS and wall time."""
-    library = kitchen_library()
-    engine.warm_up()
-    y = memory_recording(seconds)
-    before = peak_rss_mb()
-    wall = _time(lambda: _segment(y, MEMORY_DT, library))
-    peak = peak_rss_mb()
-    return {
-        "ru_maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-        "seconds_of_recording": seconds,
-        "samples": int(y.shape[0]),
-        "n_dof": int(y.shape[1]),
-        "rate_hz": 1.0 / MEMORY_DT,
-        "wall_seconds": wall,
-        "samples_per_second": y.shape[0] / wall,
-        "peak_rss_mb_before_segment": before,
-        "peak_rss_mb": peak,
-    }
-
-
 def run_memory(args, report) -> None:
     seconds = args.memory_seconds
     print(
@@ -480,7 +359,7 @@ def run_memory(args, report) -> None:
         PYTHONPATH=os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")])),
     )
     proc = subprocess.run(
-        [sys.executable, "-m", "benchmarks.speed", "--memory-child", str(seconds)],
+        [sys.executable, "-m", "benchmarks.speed_memory", str(seconds)],
         cwd=root,
         env=env,
         capture_output=True,
@@ -516,11 +395,7 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--sequences", type=int, default=None, help="2D sequences (20; quick 2)")
     ap.add_argument("--sections", type=str, default=",".join(SECTIONS))
     ap.add_argument("--memory-seconds", type=float, default=None, help="(600; quick 60)")
-    ap.add_argument("--memory-child", type=float, default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.memory_child is not None:
-        print(json.dumps(memory_child(args.memory_child)))
-        return {}
     sections = args.sections.split(",")
     unknown = sorted(set(sections) - set(SECTIONS))
     if unknown:

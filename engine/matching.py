@@ -8,8 +8,6 @@ piece with its score, ``tau`` and ``(g, p0, v0)``.
 from __future__ import annotations
 
 import hashlib
-import threading
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -17,17 +15,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine import scoring
+from engine.bank_stack import BankStack, StackEntry, stack_entry
 from engine.candidates import smoothed_velocity
+from engine.memo import Memo
 from engine.primitive import Primitive
 from engine.response import response_bank
-from engine.scoring import (
-    BankStack,
-    StackEntry,
-    fit_stack_ends,
-    fit_stack_starts,
-    stack_entry,
-    tau_grid,
-)
+from engine.scoring import StackFits, fit_stack_starts, model_constants, tau_grid
 
 FloatArray = NDArray[np.float64]
 
@@ -86,8 +79,7 @@ class FitsView:
 #: Most primitives whose stack entries are kept between segmentations (about 4-10 MB each
 #: on the default 2D grid): a library used for many recordings is simulated once.
 ENTRY_CACHE_SIZE = 64
-_entries: OrderedDict[bytes, StackEntry] = OrderedDict()
-_entries_lock = threading.Lock()
+_entries: Memo[StackEntry] = Memo(ENTRY_CACHE_SIZE)
 
 
 def _entry_key(
@@ -112,7 +104,7 @@ def cached_entry(
     *,
     cache: bool = True,
 ) -> StackEntry:
-    """The :class:`~engine.scoring.StackEntry` of ``primitive`` on a grid, memoised.
+    """The :class:`~engine.bank_stack.StackEntry` of ``primitive`` on a grid, memoised.
 
     Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
     so an edited primitive never reuses a stale entry. With ``cache=False`` (a primitive
@@ -132,18 +124,21 @@ def cached_entry(
     if not cache:
         bank = response_bank(primitive, taus, n_steps, dt, phase0)
         return stack_entry(bank, r_lo, r_hi, grid=grid.digest())
-    with _entries_lock:
-        hit = _entries.get(key)
-        if hit is not None:
-            _entries.move_to_end(key)
-            return hit
+    hit = _entries.get(key)
+    if hit is not None:
+        return hit
     bank = response_bank(primitive, taus, n_steps, dt, phase0)
     entry = stack_entry(bank, r_lo, r_hi, key=key, grid=grid.digest())
-    with _entries_lock:
-        _entries[key] = entry
-        while len(_entries) > ENTRY_CACHE_SIZE:
-            _entries.popitem(last=False)
+    _entries.put(key, entry)
     return entry
+
+
+def _view(stack: BankStack, fits: StackFits, pos: int) -> FitsView:
+    """The fits of the primitive at ``pos`` of ``stack``."""
+    row = fits.row[pos]
+    return FitsView(
+        fits.score[pos], stack.taus[row], fits.theta[pos], fits.misfit[pos], stack.phase0[row]
+    )
 
 
 class LibraryMatcher:
@@ -198,7 +193,7 @@ class LibraryMatcher:
             else None
         )
         if s_i is None:
-            self._stacks.append(BankStack(entry, learned=self.learned_noise))
+            self._stacks.append(BankStack(entry, model_constants(), learned=self.learned_noise))
             s_i = len(self._stacks) - 1
         stack = self._stacks[s_i]
         stack.append(
@@ -235,37 +230,18 @@ class LibraryMatcher:
             )
             for slot, f in zip(out, fits, strict=True):
                 for i in todo:
-                    pos = self._where[i][1]
-                    row = f.row[pos]
-                    slot[i] = FitsView(
-                        f.score[pos],
-                        stack.taus[row],
-                        f.theta[pos],
-                        f.misfit[pos],
-                        stack.phase0[row],
-                    )
+                    slot[i] = _view(stack, f, self._where[i][1])
         return [[slot[i] for i in range(done, len(self.primitives))] for slot in out]
-
-    def _fit(self, index: int, start: int, lengths: NDArray[np.int64]) -> FitsView:
-        s_i, pos = self._where[index]
-        stack = self._stacks[s_i]
-        fits = fit_stack_ends(
-            stack,
-            self.y[start : start + int(lengths.max())],
-            lengths,
-            self.scale,
-            start_velocity=self.velocity[start],
-            p_from=pos,
-        )
-        row = fits.row[pos]
-        return FitsView(
-            fits.score[pos], stack.taus[row], fits.theta[pos], fits.misfit[pos], stack.phase0[row]
-        )
 
     def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
         """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
-        ends = np.asarray(ends, dtype=np.int64)
-        return self._fit(index, start, ends - start + 1)
+        s_i, pos = self._where[index]
+        stack = self._stacks[s_i]
+        lengths = np.asarray(ends, dtype=np.int64) - start + 1
+        fits = fit_stack_starts(
+            stack, self.y, [start], [lengths], self.scale, velocities=self.velocity, p_from=pos
+        )
+        return _view(stack, fits[0], pos)
 
     def match(self, start: int, ends: NDArray[np.int64]) -> PieceMatches:
         """Fit every primitive to ``y[start : e + 1]`` for each ``e`` in ``ends``."""

@@ -29,8 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.dmp import basis_activations, zoh_transition
-from engine.kernels import simulate_responses
 from engine.primitive import Primitive
+from engine.table_kernels import simulate_responses
 
 FloatArray = NDArray[np.float64]
 

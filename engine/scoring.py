@@ -31,18 +31,14 @@ scores as well as a whole right one.
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import threading
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.kernels import bank_tables, factor_tables, score_pieces, shared_sums
+from engine.bank_stack import BankStack, stack_entry
+from engine.kernels import score_pieces, shared_sums
 from engine.response import ResponseBank
 
 FloatArray = NDArray[np.float64]
@@ -106,299 +102,6 @@ def length_scale(y: FloatArray, dt: float, lag: float = 1.0) -> float:
 
 
 @dataclass(frozen=True)
-class PieceTables:
-    """Data-independent prefix sums of a bank on each row's admissible lengths.
-
-    Row ``r`` may explain pieces of ``h`` samples with ``lo[r] <= h - 1 <= hi[r]`` (the
-    piece covers ``R_LO .. R_HI`` of the movement); entry ``start[r] + h - 1 - lo[r]``
-    of the tables holds the sums over the first ``h`` samples.
-
-    Attributes
-    ----------
-    lo, hi, start : ndarray of int, shape (n_rows,)
-    xx : ndarray, shape (total, n_dof, 6)
-        ``sum X X^T`` (upper triangle: 00 01 02 11 12 22).
-    xf : ndarray, shape (total, n_dof, 3)
-        ``sum X F``.
-    ff : ndarray, shape (total, n_dof)
-        ``sum F^2``.
-    """
-
-    lo: NDArray[np.int64]
-    hi: NDArray[np.int64]
-    start: NDArray[np.int64]
-    xx: FloatArray
-    xf: FloatArray
-    ff: FloatArray
-
-
-def admissible_windows(
-    bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI
-) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """First and last admissible ``h - 1`` per row (``lo > hi`` where none is)."""
-    k = np.arange(bank.n_steps)
-    cover = bank.phase0[:, None] + bank.taus[:, None] * k[None, :] * bank.dt
-    ok = (cover >= r_lo) & (cover <= r_hi)
-    anyok = ok.any(axis=1)
-    lo = np.where(anyok, np.argmax(ok, axis=1), 1).astype(np.int64)
-    hi = np.where(anyok, bank.n_steps - 1 - np.argmax(ok[:, ::-1], axis=1), 0).astype(np.int64)
-    return lo, hi
-
-
-def piece_tables(bank: ResponseBank, r_lo: float = R_LO, r_hi: float = R_HI) -> PieceTables:
-    """Prefix sums of ``X X^T``, ``X F`` and ``F^2`` of ``bank`` on the admissible rows."""
-    lo, hi = admissible_windows(bank, r_lo, r_hi)
-    count = np.maximum(hi - lo + 1, 0)
-    start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
-    xx, xf, ff = bank_tables(
-        bank.design, np.ascontiguousarray(bank.offset), lo, hi, start, int(count.sum())
-    )
-    return PieceTables(lo, hi, start, xx, xf, ff)
-
-
-@dataclass(frozen=True)
-class StackEntry:
-    """What a :class:`BankStack` keeps of one primitive's bank (no design matrix).
-
-    ``taus``, ``phase0``, ``dt``, ``n_steps``, ``step``, ``hom_p`` and ``hom_v`` describe
-    the grid and are shared by every primitive with the same gains; ``force`` (here of
-    shape (n_tau, n_dof, n_steps): one contiguous series per row and DOF), the tables and
-    ``az_bz``, ``scaled``, ``delta_g`` are the primitive's own (see
-    :class:`~engine.response.ResponseBank` and :class:`PieceTables`). ``key`` identifies
-    the content (empty: not to be cached), ``grid`` the grid and gains (empty: compare
-    the arrays).
-    """
-
-    taus: FloatArray
-    phase0: FloatArray
-    dt: float
-    n_steps: int
-    step: FloatArray
-    hom_p: FloatArray
-    hom_v: FloatArray
-    force: FloatArray
-    tables: PieceTables
-    az_bz: float
-    scaled: NDArray[np.bool_]
-    delta_g: FloatArray
-    key: bytes = b""
-    grid: bytes = b""
-
-    @property
-    def nbytes(self) -> int:
-        t = self.tables
-        arrays = (self.step, self.hom_p, self.hom_v, self.force, t.xx, t.xf, t.ff)
-        return int(sum(a.nbytes for a in arrays))
-
-
-def stack_entry(
-    bank: ResponseBank,
-    r_lo: float = R_LO,
-    r_hi: float = R_HI,
-    *,
-    key: bytes = b"",
-    grid: bytes = b"",
-) -> StackEntry:
-    """The tables and responses of ``bank`` a :class:`BankStack` needs."""
-    return StackEntry(
-        taus=bank.taus,
-        phase0=bank.phase0,
-        dt=bank.dt,
-        n_steps=bank.n_steps,
-        step=bank.step,
-        hom_p=bank.hom_p,
-        hom_v=bank.hom_v,
-        force=np.ascontiguousarray(bank.force.transpose(0, 2, 1)),
-        tables=piece_tables(bank, r_lo, r_hi),
-        az_bz=bank.az_bz,
-        scaled=bank.scaled,
-        delta_g=bank.delta_g,
-        key=key,
-        grid=grid,
-    )
-
-
-class BankStack:
-    """The banks of several primitives on one grid, stacked for one compiled pass.
-
-    All entries must share ``taus``, ``phase0``, ``dt``, ``n_steps`` and the gains
-    (``alpha_z``, ``beta_z``): their ``step``, ``hom_p`` and ``hom_v`` are then equal, so
-    their products with the data are computed once per piece start for all of them.
-    """
-
-    #: Per-primitive arrays, stacked along a new first axis for the kernel.
-    _FIELDS = (
-        "force",
-        "xx",
-        "factors",
-        "az_bz",
-        "scaled",
-        "dg",
-        "noise",
-        "anchored",
-        "anchor",
-    )
-
-    def __init__(self, entry: StackEntry, *, learned: bool = True) -> None:
-        #: Score with each primitive's learned noise and the start-state prior (else with
-        #: the maximum-likelihood noise and no prior); every entry then needs its noise.
-        self.learned = learned
-        self.taus = entry.taus
-        self.phase0 = entry.phase0
-        self.dt = entry.dt
-        self.n_steps = entry.n_steps
-        _, first, base = np.unique(entry.taus, return_index=True, return_inverse=True)
-        self.base = base.astype(np.int64)
-        self.step = np.ascontiguousarray(entry.step[first])
-        self.hom_p = np.ascontiguousarray(entry.hom_p[first])
-        self.hom_v = np.ascontiguousarray(entry.hom_v[first])
-        t = entry.tables
-        self.lo, self.hi, self.start = t.lo, t.hi, t.start
-        count = np.maximum(self.hi - self.lo + 1, 0)
-        # samples any row of each base tau needs
-        self.klim = np.zeros(self.step.shape[0], dtype=np.int64)
-        np.maximum.at(self.klim, self.base, np.where(count > 0, self.hi + 1, 0))
-        self.n_dof = entry.force.shape[1]
-        self._parts: dict[str, list[np.ndarray]] = {name: [] for name in self._FIELDS}
-        # stacked arrays already in _parts (their first element), by field
-        self._base: dict[str, np.ndarray] = {}
-        self._n = 0
-        self._keys: list[bytes] = []
-        self._stacked: dict[str, np.ndarray] | None = None
-        # what compatible() compares, without the tables (the stack keeps its own copy)
-        empty = np.empty(0)
-        slim = {
-            "force": empty,
-            "tables": dataclasses.replace(entry.tables, xx=empty, xf=empty, ff=empty),
-        }
-        if entry.grid:  # compared by key: the shared responses need not be kept
-            slim.update(step=empty, hom_p=empty, hom_v=empty)
-        self._template = dataclasses.replace(entry, **slim)
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The per-primitive arrays stacked (computed once after each append).
-
-        Stacks of content-keyed entries are memoised (:data:`STACK_CACHE_SIZE`), so a
-        library segmenting many recordings is stacked once. The stack keeps one copy:
-        after stacking, the stacked arrays replace the per-primitive parts.
-        """
-        if self._stacked is None:
-            key = tuple(self._keys) if all(self._keys) else None
-            hit = _cache_get(_stacks, key)
-            if hit is None:
-                hit = {k: _stack(v, self._base.get(k)) for k, v in self._parts.items()}
-                for a in hit.values():
-                    a.setflags(write=False)
-                _cache_put(_stacks, key, hit, STACK_CACHE_SIZE)
-            self._stacked = hit
-            self._base = dict(hit)
-            self._parts = {k: [v] for k, v in hit.items()}
-        return self._stacked
-
-    def __len__(self) -> int:
-        return self._n
-
-    def compatible(self, entry: StackEntry) -> bool:
-        """Whether ``entry`` is on this stack's grid with the same shared responses."""
-        t = self._template
-        if entry.grid and t.grid:
-            return entry.grid == t.grid
-        return (
-            entry.dt == t.dt
-            and entry.n_steps == t.n_steps
-            and np.array_equal(entry.taus, t.taus)
-            and np.array_equal(entry.phase0, t.phase0)
-            and np.array_equal(entry.tables.lo, t.tables.lo)
-            and np.array_equal(entry.tables.hi, t.tables.hi)
-            and np.array_equal(entry.step, t.step)
-            and np.array_equal(entry.hom_p, t.hom_p)
-            and np.array_equal(entry.hom_v, t.hom_v)
-        )
-
-    def append(
-        self,
-        entry: StackEntry,
-        *,
-        noise: FloatArray | None = None,
-        anchored: NDArray[np.bool_] | None = None,
-        anchor: FloatArray | None = None,
-    ) -> None:
-        """Add one primitive (with its learned noise and ``delta_g`` prior)."""
-        if not self.compatible(entry):
-            raise ValueError("the bank is not on this stack's grid")
-        if self.learned and noise is None:
-            raise ValueError("a stack scoring with learned noise needs each primitive's noise")
-        n_dof = self.n_dof
-        nz = np.ones(n_dof) if noise is None else np.maximum(noise, NOISE_FLOOR)
-        anc = np.zeros(n_dof, dtype=bool) if anchored is None else np.asarray(anchored, bool)
-        m = np.zeros(n_dof) if anchor is None else np.where(anc, anchor, 0.0)
-        t = entry.tables
-        key = b""
-        if entry.key:
-            h = hashlib.blake2b(entry.key, digest_size=20)
-            for a in (nz, anc, m, np.array([self.learned]), _consts()):
-                h.update(np.ascontiguousarray(a).tobytes())
-            key = h.digest()
-        factors = _cache_get(_factors, key)
-        if factors is None:
-            factors = factor_tables(
-                t.xx, t.xf, t.ff, t.lo, t.hi, t.start, self.taus, nz, anc, self.learned, _consts()
-            )
-            factors.setflags(write=False)
-            _cache_put(_factors, key, factors, FACTOR_CACHE_SIZE)
-        values = {
-            "force": entry.force,
-            "xx": entry.tables.xx,
-            "factors": factors,
-            "az_bz": np.float64(entry.az_bz),
-            "scaled": entry.scaled,
-            "dg": entry.delta_g,
-            "noise": nz,
-            "anchored": anc,
-            "anchor": m,
-        }
-        for k, v in values.items():
-            self._parts[k].append(v)
-        self._keys.append(key)
-        self._n += 1
-        self._stacked = None
-
-
-def _stack(parts: list[np.ndarray], base: np.ndarray | None) -> np.ndarray:
-    """Stack per-primitive arrays; ``base``, if among them, is already stacked."""
-    if len(parts) == 1:
-        return base if parts[0] is base else np.asarray(parts[0])[None]  # a view, no copy
-    return np.concatenate([p if p is base else np.asarray(p)[None] for p in parts])
-
-
-#: Stacked libraries and factor tables kept between segmentations (content-keyed).
-STACK_CACHE_SIZE = 2
-FACTOR_CACHE_SIZE = 64
-_stacks: OrderedDict[tuple[bytes, ...], dict[str, np.ndarray]] = OrderedDict()
-_factors: OrderedDict[bytes, FloatArray] = OrderedDict()
-_cache_lock = threading.Lock()
-
-
-def _cache_get(cache: OrderedDict, key: object) -> Any:
-    if key is None or key == b"":
-        return None
-    with _cache_lock:
-        hit = cache.get(key)
-        if hit is not None:
-            cache.move_to_end(key)
-        return hit
-
-
-def _cache_put(cache: OrderedDict, key: object, value: object, size: int) -> None:
-    if key is None or key == b"":
-        return
-    with _cache_lock:
-        cache[key] = value
-        while len(cache) > size:
-            cache.popitem(last=False)
-
-
-@dataclass(frozen=True)
 class StackFits:
     """Best fits of every primitive of a stack; arrays of shape (n_prim, n_ends, ...)."""
 
@@ -408,7 +111,7 @@ class StackFits:
     misfit: FloatArray
 
 
-def _consts() -> FloatArray:
+def model_constants() -> FloatArray:
     """The model constants the kernels read, at their current values."""
     return np.array([START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR])
 
@@ -541,7 +244,7 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             arr["noise"],
             arr["anchored"],
             arr["anchor"],
-            _consts(),
+            stack.consts,
             int(p_from),
             score,
             row,
@@ -555,32 +258,6 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
         th[p_from:, :, :, 1] += origins[i]
         fits.append(StackFits(score[i][:, inv], row[i][:, inv], th, misfit[i][:, inv]))
     return fits
-
-
-def fit_stack_ends(
-    stack: BankStack,
-    y: FloatArray,
-    lengths: NDArray[np.int64],
-    scale: float,
-    *,
-    start_velocity: FloatArray | None = None,
-    p_from: int = 0,
-) -> StackFits:
-    """Fit every primitive of ``stack`` (from ``p_from`` on) to ``y[:h]`` per ``h``.
-
-    See :func:`fit_piece_ends` for the model and :func:`fit_stack_starts` for many
-    starts at once.
-    """
-    velocities = None if start_velocity is None else np.asarray(start_velocity, float)[None]
-    return fit_stack_starts(
-        stack,
-        y,
-        [0],
-        [np.asarray(lengths, dtype=np.int64)],
-        scale,
-        velocities=velocities,
-        p_from=p_from,
-    )[0]
 
 
 def fit_piece_ends(
@@ -627,9 +304,10 @@ def fit_piece_ends(
     """
     lengths = np.asarray(lengths, dtype=np.int64)
     entry = stack_entry(bank, r_lo, r_hi)
-    stack = BankStack(entry, learned=noise is not None)
+    stack = BankStack(entry, model_constants(), learned=noise is not None)
     stack.append(entry, noise=noise, anchored=anchored, anchor=anchor)
-    fits = fit_stack_ends(stack, y, lengths, scale, start_velocity=start_velocity)
+    velocities = None if start_velocity is None else np.asarray(start_velocity, float)[None]
+    fits = fit_stack_starts(stack, y, [0], [lengths], scale, velocities=velocities)[0]
     row = fits.row[0]
     return PieceFits(
         lengths=lengths,

@@ -32,8 +32,8 @@ def _reference_responses(phis, gammas, f):
 
 def test_simulated_responses_equal_repeated_matrix_products():
     """The compiled recursion gives the numpy products' values to 1e-12."""
-    from engine.kernels import simulate_responses
     from engine.response import _transitions
+    from engine.table_kernels import simulate_responses
 
     taus = tau_grid(0.3, 3.0)[::7]
     phis, gammas = _transitions(tuple(taus.tolist()), DT, 25.0, 6.25)
@@ -88,7 +88,8 @@ def test_compiled_scoring_equals_the_numpy_formulation(offset_bank, paper_sequen
 
 def test_warm_up_compiles_the_kernels_and_returns_its_duration():
     """warm_up runs every kernel once (so a fresh worker does not pay it on a job)."""
-    from engine.kernels import bank_tables, factor_tables, score_pieces, shared_sums
+    from engine.kernels import score_pieces, shared_sums
+    from engine.table_kernels import bank_tables, factor_tables
     from engine.warmup import warm_up
 
     seconds = warm_up()
