@@ -193,11 +193,13 @@ def score_pieces(
     th = np.zeros((n_dof, 3))
     zs = np.zeros((n_dof, 3))
     sf = np.zeros(n_dof)
-    log_var = np.zeros((n_starts, max_ends))
+    log_var = np.zeros((n_prim, n_starts, max_ends))
     e_lo = np.zeros(n_starts, dtype=np.int64)
     e_hi = np.zeros(n_starts, dtype=np.int64)
     acc_s = np.zeros(n_starts)
     cum = np.zeros((n_dof, yt.shape[1], n_starts))
+    need = np.zeros(yt.shape[1], dtype=np.bool_)
+    stops = np.zeros(yt.shape[1], dtype=np.int64)
     for p in range(p_from, n_prim):
         for s in range(n_starts):
             for e in range(n_ends[s]):
@@ -206,52 +208,89 @@ def score_pieces(
                     for d in range(n_dof):
                         v = noise[p, d] * ext[s, e] * ext[s, e]
                         acc += np.log(2.0 * np.pi * v / (scale * scale))
-                    log_var[s, e] = acc
+                    log_var[p, s, e] = acc
                 out_score[s, p, e] = -np.inf
                 out_row[s, p, e] = 0
                 out_misfit[s, p, e] = np.inf
                 for d in range(n_dof):
                     for i in range(3):
                         out_theta[s, p, e, d, i] = 0.0
-        for r in range(n_rows):
-            t = base[r]
-            tau = taus[r]
-            # admissible ends of this row per start: lengths[s, e_lo[s] : e_hi[s]]
-            h_all = 0
+    # Rows outermost, primitives inside: a row's window of the shared sums is read from
+    # memory once for every primitive. Each (start, primitive, end) still sees the rows
+    # in ascending order, so the pruning and the ties resolve as in any other order.
+    for r in range(n_rows):
+        t = base[r]
+        tau = taus[r]
+        # admissible ends of this row per start: lengths[s, e_lo[s] : e_hi[s]]
+        h_all = 0
+        for s in range(n_starts):
+            e0 = 0
+            while e0 < n_ends[s] and lengths[s, e0] - 1 < lo[r]:
+                e0 += 1
+            e1 = e0
+            while e1 < n_ends[s] and lengths[s, e1] - 1 <= hi[r]:
+                e1 += 1
+            e_lo[s] = e0
+            e_hi[s] = e1
+            if e1 > e0 and lengths[s, e1 - 1] > h_all:
+                h_all = lengths[s, e1 - 1]
+        if h_all == 0:
+            continue
+        # the samples at which some start has an admissible end: the running sums below
+        # are stored only there
+        for j in range(h_all):
+            need[j] = False
+        for s in range(n_starts):
+            for e in range(e_lo[s], e_hi[s]):
+                need[lengths[s, e] - 1] = True
+        n_stops = 0
+        for j in range(h_all):
+            if need[j]:
+                stops[n_stops] = j
+                n_stops += 1
+        # The entries this row reads are scattered over its window of the tables and of
+        # the shared sums; one sequential sweep first brings them into cache (the
+        # scattered reads were bound by memory latency).
+        touch = 0.0
+        for k in range(lo[r], min(hi[r] + 1, shared.shape[1])):
             for s in range(n_starts):
-                e0 = 0
-                while e0 < n_ends[s] and lengths[s, e0] - 1 < lo[r]:
-                    e0 += 1
-                e1 = e0
-                while e1 < n_ends[s] and lengths[s, e1] - 1 <= hi[r]:
-                    e1 += 1
-                e_lo[s] = e0
-                e_hi[s] = e1
-                if e1 > e0 and lengths[s, e1 - 1] > h_all:
-                    h_all = lengths[s, e1 - 1]
-            if h_all == 0:
-                continue
+                touch += shared[t, k, s, 0, 0]
+        for p in range(p_from, n_prim):
             # running sums of force * y for all starts at once (starts innermost: the
             # loop vectorises, and each start's sum is still taken in sample order)
+            # Four samples per pass over the starts (the sum is still taken in sample
+            # order, so it is bit for bit the plain running sum); stored at the stops.
             for d in range(n_dof):
                 for s in range(n_starts):
                     acc_s[s] = 0.0
-                for j in range(h_all):
-                    fj = force[p, r, d, j]
+                j = 0
+                for q in range(n_stops):
+                    j1 = stops[q] + 1
+                    while j + 4 <= j1:
+                        f0 = force[p, r, d, j]
+                        f1 = force[p, r, d, j + 1]
+                        f2 = force[p, r, d, j + 2]
+                        f3 = force[p, r, d, j + 3]
+                        for s in range(n_starts):
+                            acc_s[s] = (
+                                acc_s[s]
+                                + f0 * yt[d, j, s]
+                                + f1 * yt[d, j + 1, s]
+                                + f2 * yt[d, j + 2, s]
+                                + f3 * yt[d, j + 3, s]
+                            )
+                        j += 4
+                    while j < j1:
+                        fj = force[p, r, d, j]
+                        for s in range(n_starts):
+                            acc_s[s] += fj * yt[d, j, s]
+                        j += 1
                     for s in range(n_starts):
-                        acc_s[s] += fj * yt[d, j, s]
-                        cum[d, j, s] = acc_s[s]
-            # The entries this row reads are scattered over its window of the tables and
-            # of the shared sums; one sequential sweep first brings them into cache (the
-            # scattered reads were bound by memory latency).
-            touch = 0.0
+                        cum[d, j1 - 1, s] = acc_s[s]
             for j in range(start[r], start[r] + hi[r] - lo[r] + 1):
                 for d in range(n_dof):
                     touch += factors[p, j, d, 0] + factors[p, j, d, 8]
-            for k in range(lo[r], min(hi[r] + 1, shared.shape[1])):
-                for s in range(n_starts):
-                    touch += shared[t, k, s, 0, 0]
-            if touch != touch:  # NaN: never true for finite tables; keeps the sweep
+            if touch != touch:  # NaN: never true for finite tables; keeps the sweeps
                 out_row[0, p, 0] = 0
             for s in range(n_starts):
                 for e in range(e_lo[s], e_hi[s]):
@@ -336,7 +375,7 @@ def score_pieces(
                             chi_sum += sse / (h * var)
                             # chi >= 0 for the DOF still to come: stop once this row
                             # cannot beat the best row so far (the result is unchanged)
-                            bound = -0.5 * ((log_var[s, e] + chi_sum) / n_dof) - pen
+                            bound = -0.5 * ((log_var[p, s, e] + chi_sum) / n_dof) - pen
                             if d < n_dof - 1 and bound <= out_score[s, p, e]:
                                 pruned = True
                                 break
@@ -345,7 +384,7 @@ def score_pieces(
                     if pruned:
                         continue
                     if learned:
-                        total = log_var[s, e] + chi_sum
+                        total = log_var[p, s, e] + chi_sum
                     score = -0.5 * (total / n_dof) - pen
                     if score > out_score[s, p, e]:
                         out_score[s, p, e] = score

@@ -168,6 +168,8 @@ class LibraryMatcher:
         self._stacks: list[BankStack] = []
         self._where: list[tuple[int, int]] = []
         self._cache: dict[tuple[int, tuple[int, ...]], PieceMatches] = {}
+        # cached matches per start, to answer a request for a subset of their ends
+        self._by_start: dict[int, set[tuple[int, tuple[int, ...]]]] = {}
 
     def add(self, primitive: Primitive, *, cache: bool = True) -> None:
         """Add a primitive (its responses are computed once, here).
@@ -266,6 +268,11 @@ class LibraryMatcher:
             if hit is not None and hit.score.shape[0] == n_p:
                 results[r_i] = hit
                 continue
+            if hit is None:
+                part = self._subset(key[0], ends, n_p)
+                if part is not None:
+                    results[r_i] = part
+                    continue
             done = 0 if hit is None else hit.score.shape[0]
             pending.setdefault(done, []).append(r_i)
         for done, idxs in pending.items():
@@ -291,5 +298,31 @@ class LibraryMatcher:
                     phase0[i] = f.phase0
                 out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
                 self._cache[keys[r_i][0]] = out
+                if np.all(np.diff(ends) > 0):
+                    self._by_start.setdefault(start, set()).add(keys[r_i][0])
                 results[r_i] = out
         return [r for r in results if r is not None]
+
+    def _subset(self, start: int, ends: NDArray[np.int64], n_p: int) -> PieceMatches | None:
+        """Cached matches from ``start`` cut down to ``ends``, if some hold them all.
+
+        Each end's fit depends on its own piece only, so the slice is what a fresh
+        request would compute.
+        """
+        for key in self._by_start.get(start, ()):
+            pm = self._cache[key]
+            if pm.score.shape[0] != n_p or pm.ends.shape[0] < ends.shape[0]:
+                continue
+            at = np.searchsorted(pm.ends, ends)
+            if np.any(at >= pm.ends.shape[0]) or not np.array_equal(pm.ends[at], ends):
+                continue
+            return PieceMatches(
+                start,
+                ends,
+                pm.score[:, at],
+                pm.tau[:, at],
+                pm.theta[:, at],
+                pm.misfit[:, at],
+                pm.phase0[:, at],
+            )
+        return None

@@ -279,3 +279,31 @@ def test_constant_offset_leaves_the_score_unchanged(mixed_primitive, bank, noisy
     b = _offset_fits(mixed_primitive, bank, noisy_piece, c, learned)
     np.testing.assert_array_equal(b.tau, a.tau)
     np.testing.assert_allclose(b.score, a.score, atol=1e-6)
+
+
+def test_matcher_answers_a_subset_of_cached_ends_as_a_fresh_matcher_would(
+    drawing_library, noisy_piece
+):
+    from engine.matching import LibraryMatcher
+
+    y = np.vstack([noisy_piece, noisy_piece[1:] - noisy_piece[0] + noisy_piece[-1]])
+
+    def matcher():
+        m = LibraryMatcher(
+            y, drawing.DT, length_scale(y, drawing.DT), min_duration=0.3, max_duration=3.0
+        )
+        m.extend(drawing_library[:4])
+        return m
+
+    ends = np.arange(40, 290, 7)
+    subset = ends[[1, 4, 5, 9]]
+    warm = matcher()
+    warm.match_many([(3, ends)])
+    got = warm.match(3, subset)
+    want = matcher().match(3, subset)
+    assert np.array_equal(got.ends, subset)
+    for name in ("score", "tau", "theta", "misfit", "phase0"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    # a request holding an end the cache lacks is computed, not sliced
+    other = np.array([41, 47])
+    np.testing.assert_array_equal(warm.match(3, other).score, matcher().match(3, other).score)
