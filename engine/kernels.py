@@ -54,8 +54,13 @@ def shared_sums(
     hom_v: FloatArray,
     yt: FloatArray,
     klim: NDArray[np.int64],
+    kfirst: NDArray[np.int64],
+    width: int,
 ) -> FloatArray:
     """Prefix sums of ``step * y``, ``hom_p * y`` and ``hom_v * y`` per ``tau`` and start.
+
+    Only the sums some row can read are kept: those of row ``t`` at ``kfirst[t] ..
+    klim[t] - 1``.
 
     Parameters
     ----------
@@ -63,19 +68,25 @@ def shared_sums(
     yt : ndarray, shape (n_dof, L, n_starts)
         The pieces (zero beyond each piece's end).
     klim : ndarray of int, shape (n_base,)
-        Number of samples to sum per row (at most ``L``); the rest is left unset.
+        Number of samples to sum per row (at most ``L``).
+    kfirst : ndarray of int, shape (n_base,)
+        First sum kept per row.
+    width : int
+        At least ``max(klim - kfirst)``.
 
     Returns
     -------
-    ndarray, shape (n_base, L, n_starts, n_dof, 3)
-        ``out[t, k, s, d]`` sums samples ``0 .. k`` of start ``s``. Laid out so that one
-        ``tau``'s sums for every start and length are close in memory.
+    ndarray, shape (n_base, width, n_starts, n_dof, 3)
+        ``out[t, k - kfirst[t], s, d]`` sums samples ``0 .. k`` of start ``s``; the rest
+        is left unset. Laid out so that one ``tau``'s sums for every start and length are
+        close in memory.
     """
     n_base = step.shape[0]
     n_dof, n, n_starts = yt.shape
-    out = np.empty((n_base, n, n_starts, n_dof, 3))
+    out = np.empty((n_base, width, n_starts, n_dof, 3))
     acc = np.zeros((n_starts, 3))
     for t in range(n_base):
+        k0 = kfirst[t]
         for d in range(n_dof):
             for s in range(n_starts):
                 acc[s, 0] = 0.0
@@ -90,9 +101,11 @@ def shared_sums(
                     acc[s, 0] += st * yk
                     acc[s, 1] += hp * yk
                     acc[s, 2] += hv * yk
-                    out[t, k, s, d, 0] = acc[s, 0]
-                    out[t, k, s, d, 1] = acc[s, 1]
-                    out[t, k, s, d, 2] = acc[s, 2]
+                if k >= k0:
+                    for s in range(n_starts):
+                        out[t, k - k0, s, d, 0] = acc[s, 0]
+                        out[t, k - k0, s, d, 1] = acc[s, 1]
+                        out[t, k - k0, s, d, 2] = acc[s, 2]
     return out
 
 
@@ -115,6 +128,7 @@ def score_pieces(
     hi: NDArray[np.int64],
     start: NDArray[np.int64],
     shared: FloatArray,
+    kfirst: NDArray[np.int64],
     force: FloatArray,
     xx: FloatArray,
     factors: FloatArray,
@@ -160,8 +174,9 @@ def score_pieces(
         Row of ``shared`` per row.
     lo, hi, start : ndarray of int, shape (n_rows,)
         Admissible ``h - 1`` per row and the row's offset into the tables.
-    shared : ndarray, shape (n_base, L, n_starts, n_dof, 3)
-        From :func:`shared_sums`.
+    shared : ndarray, shape (n_base, width, n_starts, n_dof, 3)
+        From :func:`shared_sums`: sample ``k`` of base row ``t`` at ``k - kfirst[t]``.
+    kfirst : ndarray of int, shape (n_base,)
     force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
     xx : ndarray, shape (n_prim, total, n_dof, 6)
         ``sum X X^T`` (only read where a normal matrix is too close to singular).
@@ -251,10 +266,11 @@ def score_pieces(
         # The entries this row reads are scattered over its window of the tables and of
         # the shared sums; one sequential sweep first brings them into cache (the
         # scattered reads were bound by memory latency).
+        k0 = kfirst[t]
         touch = 0.0
-        for k in range(lo[r], min(hi[r] + 1, shared.shape[1])):
+        for k in range(lo[r], min(hi[r] + 1, yt.shape[1])):
             for s in range(n_starts):
-                touch += shared[t, k, s, 0, 0]
+                touch += shared[t, k - k0, s, 0, 0]
         for p in range(p_from, n_prim):
             # running sums of force * y for all starts at once (starts innermost: the
             # loop vectorises, and each start's sum is still taken in sample order)
@@ -312,9 +328,9 @@ def score_pieces(
                         else:
                             fg = 0.0
                             sfy = sf[d]
-                        b0 = az_bz[p] * shared[t, k, s, d, 0] + fg - factors[p, idx, d, 7]
-                        b1 = shared[t, k, s, d, 1] - fg - factors[p, idx, d, 8]
-                        b2 = shared[t, k, s, d, 2] - factors[p, idx, d, 9]
+                        b0 = az_bz[p] * shared[t, k - k0, s, d, 0] + fg - factors[p, idx, d, 7]
+                        b1 = shared[t, k - k0, s, d, 1] - fg - factors[p, idx, d, 8]
+                        b2 = shared[t, k - k0, s, d, 2] - factors[p, idx, d, 9]
                         yy = y2[s, k, d] - 2.0 * sfy + factors[p, idx, d, 10]
                         var = 1.0
                         if learned:

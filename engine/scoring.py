@@ -123,7 +123,7 @@ SHARED_BUDGET = 24 * 2**20
 
 def start_batch(stack: BankStack, n_max: int) -> int:
     """Starts per kernel call for pieces of up to ``n_max`` samples."""
-    per_start = stack.step.shape[0] * n_max * stack.n_dof * 3 * 8
+    per_start = stack.step.shape[0] * min(n_max, stack.width) * stack.n_dof * 3 * 8
     return int(min(32, max(4, SHARED_BUDGET // max(per_start, 1))))
 
 
@@ -210,7 +210,10 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
         y2[i, :m] = np.cumsum(rel * rel, axis=0)
         if velocities is not None:
             vm[i] = velocities[a]
-    shared = shared_sums(stack.step, stack.hom_p, stack.hom_v, yt, np.minimum(stack.klim, n_max))
+    klim = np.minimum(stack.klim, n_max)
+    kfirst = np.minimum(stack.kfirst, klim)
+    width = max(1, int(np.max(klim - kfirst, initial=0)))
+    shared = shared_sums(stack.step, stack.hom_p, stack.hom_v, yt, klim, kfirst, width)
     score = np.full((n_s, n_prim, width), -np.inf)
     row = np.zeros((n_s, n_prim, width), dtype=np.int64)
     theta = np.zeros((n_s, n_prim, width, n_dof, 3))
@@ -235,6 +238,7 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             stack.hi,
             stack.start,
             shared,
+            kfirst,
             arr["force"],
             arr["xx"],
             arr["factors"],
