@@ -214,13 +214,19 @@ class LibraryMatcher:
 
     def _fit_many(
         self, starts: list[int], lengths: list[NDArray[np.int64]], done: int
-    ) -> list[list[FitsView]]:
-        """Fits of primitives ``done ..`` (library order) to ``y[a : a + h]`` per start ``a``."""
-        out: list[dict[int, FitsView]] = [{} for _ in starts]
+    ) -> list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]]:
+        """Fits of primitives ``done ..`` (library order) to ``y[a : a + h]`` per start ``a``.
+
+        Per start: score, tau, theta, misfit and phase0, each with the primitives first,
+        shape (n_primitives - done, n_ends[, n_dof, 3]).
+        """
+        parts: list[list[tuple]] = [[] for _ in starts]
+        order: list[int] = []
         for s_i, stack in enumerate(self._stacks):
             todo = [i for i, (s, _) in enumerate(self._where) if s == s_i and i >= done]
             if not todo:
                 continue
+            pos = np.array([self._where[i][1] for i in todo], dtype=np.int64)
             fits = fit_stack_starts(
                 stack,
                 self.y,
@@ -228,12 +234,21 @@ class LibraryMatcher:
                 lengths,
                 self.scale,
                 velocities=self.velocity,
-                p_from=self._where[todo[0]][1],
+                p_from=int(pos[0]),
             )
-            for slot, f in zip(out, fits, strict=True):
-                for i in todo:
-                    slot[i] = _view(stack, f, self._where[i][1])
-        return [[slot[i] for i in range(done, len(self.primitives))] for slot in out]
+            order.extend(todo)
+            for slot, f in zip(parts, fits, strict=True):
+                row = f.row[pos]
+                slot.append(
+                    (f.score[pos], stack.taus[row], f.theta[pos], f.misfit[pos], stack.phase0[row])
+                )
+        # primitives in library order (stacks hold them grouped by grid)
+        rank = np.argsort(np.asarray(order, dtype=np.int64), kind="stable")
+        out = []
+        for slot in parts:
+            fields = [np.concatenate([piece[k] for piece in slot])[rank] for k in range(5)]
+            out.append(tuple(fields))
+        return out
 
     def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
         """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
@@ -293,9 +308,9 @@ class LibraryMatcher:
                 if hit is not None:
                     score[:done], tau[:done], theta[:done] = hit.score, hit.tau, hit.theta
                     misfit[:done], phase0[:done] = hit.misfit, hit.phase0
-                for i, f in enumerate(by_request.get(r_i, []), start=done):
-                    score[i], tau[i], theta[i], misfit[i] = f.score, f.tau, f.theta, f.misfit
-                    phase0[i] = f.phase0
+                fresh = by_request.get(r_i)
+                if fresh is not None:
+                    score[done:], tau[done:], theta[done:], misfit[done:], phase0[done:] = fresh
                 out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
                 self._cache[keys[r_i][0]] = out
                 if np.all(np.diff(ends) > 0):
