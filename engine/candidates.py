@@ -42,8 +42,24 @@ def cut_profile(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatAr
     -------
     ndarray, shape (n,)
     """
-    win, order = _window(y.shape[0], dt, smoothing)
-    v = savgol_filter(y, win, order, deriv=1, delta=dt, axis=0)
+    return velocity_profile(smoothed_velocity(y, dt, smoothing=smoothing), dt, smoothing=smoothing)
+
+
+def velocity_profile(v: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
+    """:func:`cut_profile` from the velocity :func:`smoothed_velocity` returns.
+
+    Parameters
+    ----------
+    v : ndarray, shape (n, n_dof)
+        Velocity in units per second.
+    dt : float
+        Sample period in seconds.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    win, order = _window(v.shape[0], dt, smoothing)
     speed = np.sqrt(np.sum(v**2, axis=1))
     accel = savgol_filter(speed, win, order, deriv=1, delta=dt)
     v2 = speed**2

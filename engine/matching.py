@@ -154,9 +154,12 @@ class LibraryMatcher:
         max_duration: float,
         learned_noise: bool = True,
         phase_offsets: Sequence[float] = PHASE_OFFSETS,
+        velocity: FloatArray | None = None,
     ) -> None:
         self.learned_noise = learned_noise
-        self.velocity = smoothed_velocity(y, dt)
+        #: observed velocity per sample (the prior mean of a piece's start velocity):
+        #: ``velocity`` if given, else :func:`engine.candidates.smoothed_velocity` of ``y``
+        self.velocity = smoothed_velocity(y, dt) if velocity is None else velocity
         self.y = y
         self.dt = dt
         self.scale = scale

@@ -15,7 +15,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.candidates import candidate_points
+from engine.candidates import local_minima, smoothed_velocity, velocity_profile
 from engine.completion import learn_primitive, piece_evidence
 from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
@@ -94,7 +94,8 @@ def segment(
             )
     if not library and not (options.learn and options.method == "dmp"):
         raise LibraryMismatchError("the library is empty and learning is off")
-    cands = candidate_points(y, dt)
+    velocity = smoothed_velocity(y, dt)
+    cands = local_minima(velocity_profile(velocity, dt))
     n = y.shape[0]
     nodes = np.unique(np.concatenate([[0], cands, [n - 1]])).astype(np.int64)
     params = SearchParams(
@@ -134,6 +135,7 @@ def segment(
         # search: its per-segment penalty keeps such partial fits from splitting whole
         # movements, the greedy rule has no such brake.
         phase_offsets=PHASE_OFFSETS if options.search == "global" else (0.0,),
+        velocity=velocity,
     )
     matcher.extend(library)
     n_lib = len(library)
