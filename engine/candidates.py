@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.signal import savgol_filter
 
@@ -69,10 +70,14 @@ def velocity_profile(v: FloatArray, dt: float, *, smoothing: float = 0.07) -> Fl
 
 def local_minima(h: FloatArray) -> NDArray[np.int64]:
     """Indices of the interior local minima of ``h`` (plateaus give their middle)."""
+    return _local_minima(np.ascontiguousarray(h, dtype=np.float64))
+
+
+@njit(cache=True, nogil=True)
+def _local_minima(h: FloatArray) -> NDArray[np.int64]:
     n = h.shape[0]
-    if n < 3:
-        return np.empty(0, dtype=np.int64)
-    out = []
+    out = np.empty(max(n // 2, 1), dtype=np.int64)
+    n_out = 0
     i = 1
     while i < n - 1:
         if h[i] < h[i - 1]:
@@ -80,11 +85,12 @@ def local_minima(h: FloatArray) -> NDArray[np.int64]:
             while j + 1 < n and h[j + 1] == h[i]:
                 j += 1
             if j + 1 < n and h[j + 1] > h[i]:
-                out.append((i + j) // 2)
+                out[n_out] = (i + j) // 2
+                n_out += 1
             i = j + 1
         else:
             i += 1
-    return np.asarray(out, dtype=np.int64)
+    return out[:n_out].copy()
 
 
 def candidate_points(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> NDArray[np.int64]:

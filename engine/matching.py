@@ -246,6 +246,8 @@ class LibraryMatcher:
                     (f.score[pos], stack.taus[row], f.theta[pos], f.misfit[pos], stack.phase0[row])
                 )
         # primitives in library order (stacks hold them grouped by grid)
+        if len(self._stacks) == 1:
+            return [sl[0] for sl in parts]  # one stack: already in library order
         rank = np.argsort(np.asarray(order, dtype=np.int64), kind="stable")
         out = []
         for slot in parts:

@@ -1,7 +1,7 @@
 """Compile the engine's numba kernels ahead of the first segmentation.
 
 The kernels in :mod:`engine.kernels` and :mod:`engine.table_kernels` (and the DTW
-baseline's distance in :mod:`engine.dtw`) are compiled on first use (about 4 s) and
+baseline's distance in :mod:`engine.dtw`, the candidate minima in :mod:`engine.candidates`) are compiled on first use (about 4 s) and
 cached on disk;
 :func:`warm_up` triggers that on a tiny synthetic primitive, so a container image or a
 worker process can pay it before the first job arrives.
@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from engine.candidates import local_minima
 from engine.dtw import dtw_distance
 from engine.primitive import Primitive
 from engine.response import response_bank
@@ -44,4 +45,5 @@ def warm_up() -> float:
         bank, y, lengths, 1.0, noise=prim.noise, anchored=~prim.scaled, anchor=prim.delta_g
     )
     dtw_distance(y[:3], y[:5])
+    local_minima(np.array([1.0, 0.0, 1.0]))
     return time.perf_counter() - t0
