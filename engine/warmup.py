@@ -1,8 +1,8 @@
 """Compile the engine's numba kernels ahead of the first segmentation.
 
 The kernels in :mod:`engine.kernels` and :mod:`engine.table_kernels` (and the DTW
-baseline's distance in :mod:`engine.dtw`, the candidate minima in :mod:`engine.candidates`) are compiled on first use (about 4 s) and
-cached on disk;
+baseline's distance in :mod:`engine.dtw`, the candidate minima in
+:mod:`engine.candidates`) are compiled on first use (about 4 s) and cached on disk;
 :func:`warm_up` triggers that on a tiny synthetic primitive, so a container image or a
 worker process can pay it before the first job arrives.
 """
