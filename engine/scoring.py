@@ -203,17 +203,22 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
         # Work relative to the first sample: G + P = 1, so shifting y shifts g and p0
         # only, and the small ridge then does not depend on where the piece sits.
         origins[i] = y[a]
-        rel = np.asarray(y[a : a + m], dtype=float) - origins[i]
         lens_arr[i, : u.shape[0]] = u
-        ext[i, : u.shape[0]] = piece_extent(rel)[u - 1]
-        yt[:, :m, i] = rel.T
-        y2[i, :m] = np.cumsum(rel * rel, axis=0)
+        yt[:, :m, i] = (np.asarray(y[a : a + m], dtype=float) - origins[i]).T
         if velocities is not None:
             vm[i] = velocities[a]
+    # all starts at once (zero beyond each piece, which no read reaches): running sums
+    # and extents along the samples, as per piece
+    y2[:] = np.cumsum(yt * yt, axis=1).transpose(2, 1, 0)
+    span = np.maximum.accumulate(yt, axis=1) - np.minimum.accumulate(yt, axis=1)
+    extent = np.maximum(span.max(axis=0), 1e-300)  # (n_max, n_s)
+    for i, u in enumerate(uniq):
+        if u.shape[0]:
+            ext[i, : u.shape[0]] = extent[u - 1, i]
     klim = np.minimum(stack.klim, n_max)
     kfirst = np.minimum(stack.kfirst, klim)
-    width = max(1, int(np.max(klim - kfirst, initial=0)))
-    shared = shared_sums(stack.step, stack.hom_p, stack.hom_v, yt, klim, kfirst, width)
+    kept = max(1, int(np.max(klim - kfirst, initial=0)))
+    shared = shared_sums(stack.step, stack.hom_p, stack.hom_v, yt, klim, kfirst, kept)
     score = np.full((n_s, n_prim, width), -np.inf)
     row = np.zeros((n_s, n_prim, width), dtype=np.int64)
     theta = np.zeros((n_s, n_prim, width, n_dof, 3))
