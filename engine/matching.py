@@ -82,16 +82,14 @@ ENTRY_CACHE_SIZE = 64
 _entries: Memo[StackEntry] = Memo(ENTRY_CACHE_SIZE)
 
 
-def _entry_key(
-    primitive: Primitive, taus: FloatArray, n_steps: int, dt: float, phase0: FloatArray
-) -> bytes:
+def _entry_key(primitive: Primitive) -> bytes:
+    """Digest of what a primitive's responses depend on besides the grid."""
     h = hashlib.blake2b(digest_size=20)
-    for a in (primitive.weights, primitive.delta_g, primitive.scaled, taus, phase0):
-        a = np.ascontiguousarray(a)
-        h.update(str((a.dtype, a.shape)).encode())
-        h.update(a.tobytes())
+    for a in (primitive.weights, primitive.delta_g, primitive.scaled):
+        h.update(f"{a.dtype.str}{a.shape}".encode())
+        h.update(np.ascontiguousarray(a).tobytes())
     params = (primitive.alpha_x, primitive.alpha_z, primitive.beta_z, primitive.n_basis)
-    h.update(repr((params, n_steps, float(dt))).encode())
+    h.update(repr(params).encode())
     return h.digest()
 
 
@@ -118,9 +116,7 @@ def cached_entry(
         grid.update(np.ascontiguousarray(a, dtype=float).tobytes())
     grid.update(repr((n_steps, float(dt), primitive.alpha_z, primitive.beta_z)).encode())
     grid.update(repr((r_lo, r_hi)).encode())
-    key = hashlib.blake2b(
-        _entry_key(primitive, taus, n_steps, dt, phase0) + grid.digest(), digest_size=20
-    ).digest()
+    key = hashlib.blake2b(_entry_key(primitive) + grid.digest(), digest_size=20).digest()
     if not cache:
         bank = response_bank(primitive, taus, n_steps, dt, phase0)
         return stack_entry(bank, r_lo, r_hi, grid=grid.digest())
@@ -167,6 +163,9 @@ class LibraryMatcher:
         self.max_len = int(np.floor(max_duration / dt)) + 1
         self.primitives: list[Primitive] = []
         self.phase_offsets = tuple(phase_offsets)
+        # the rows of every primitive's bank: each tau at each phase offset
+        self._row_taus = np.tile(self.taus, len(self.phase_offsets))
+        self._row_phase0 = np.repeat(np.asarray(self.phase_offsets, dtype=float), len(self.taus))
         # primitives grouped by grid and gains: (stack, position in it) per primitive
         self._stacks: list[BankStack] = []
         self._where: list[tuple[int, int]] = []
@@ -181,14 +180,8 @@ class LibraryMatcher:
         ``cache=False`` keeps its tables out of the memo shared between runs (for
         primitives learned in this run).
         """
-        n = self.taus.shape[0]
         entry = cached_entry(
-            primitive,
-            np.tile(self.taus, len(self.phase_offsets)),
-            self.max_len,
-            self.dt,
-            np.repeat(np.asarray(self.phase_offsets, dtype=float), n),
-            cache=cache,
+            primitive, self._row_taus, self.max_len, self.dt, self._row_phase0, cache=cache
         )
         # A primitive learned in this run gets a stack of its own: growing a shared one
         # would copy every primitive's tables again for each primitive learned.

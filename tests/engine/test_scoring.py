@@ -307,3 +307,20 @@ def test_matcher_answers_a_subset_of_cached_ends_as_a_fresh_matcher_would(
     # a request holding an end the cache lacks is computed, not sliced
     other = np.array([41, 47])
     np.testing.assert_array_equal(warm.match(3, other).score, matcher().match(3, other).score)
+
+
+def test_bank_cache_reuses_equal_primitives_and_never_an_edited_one(mixed_primitive, taus):
+    from dataclasses import replace
+
+    from engine.matching import cached_entry
+
+    phase0 = np.zeros_like(taus)
+    first = cached_entry(mixed_primitive, taus, 120, drawing.DT, phase0)
+    copy = replace(mixed_primitive, weights=mixed_primitive.weights.copy())
+    assert cached_entry(copy, taus, 120, drawing.DT, phase0) is first
+    edited = replace(mixed_primitive, weights=mixed_primitive.weights * 1.01)
+    other = cached_entry(edited, taus, 120, drawing.DT, phase0)
+    assert other is not first and other.key != first.key
+    assert not np.array_equal(other.force, first.force)
+    assert cached_entry(mixed_primitive, taus[:-1], 120, drawing.DT, phase0[:-1]) is not first
+    assert cached_entry(mixed_primitive, taus, 120, drawing.DT, phase0 + 0.07) is not first
