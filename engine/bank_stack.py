@@ -145,7 +145,6 @@ class BankStack:
     #: Per-primitive arrays, stacked along a new first axis for the kernel.
     _FIELDS = (
         "force",
-        "xx",
         "factors",
         "az_bz",
         "scaled",
@@ -272,7 +271,6 @@ class BankStack:
             _factors.put(key, factors)
         values = {
             "force": entry.force,
-            "xx": entry.tables.xx,
             "factors": factors,
             "az_bz": np.float64(entry.az_bz),
             "scaled": entry.scaled,

@@ -16,8 +16,6 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from engine.table_kernels import normal_matrix
-
 FloatArray = NDArray[np.float64]
 
 
@@ -130,7 +128,6 @@ def score_pieces(
     shared: FloatArray,
     kfirst: NDArray[np.int64],
     force: FloatArray,
-    xx: FloatArray,
     factors: FloatArray,
     az_bz: FloatArray,
     scaled: NDArray[np.bool_],
@@ -178,8 +175,6 @@ def score_pieces(
         From :func:`shared_sums`: sample ``k`` of base row ``t`` at ``k - kfirst[t]``.
     kfirst : ndarray of int, shape (n_base,)
     force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
-    xx : ndarray, shape (n_prim, total, n_dof, 6)
-        ``sum X X^T`` (only read where a normal matrix is too close to singular).
     factors : ndarray, shape (n_prim, total, n_dof, 12)
         From :func:`factor_tables`: the factor, ``sum X F`` and ``sum F^2`` of each entry,
         side by side so that one entry is a few adjacent cache lines.
@@ -198,7 +193,6 @@ def score_pieces(
     n_starts = yt.shape[2]
     n_dof = yt.shape[0]
     max_ends = lengths.shape[1]
-    start_weight = consts[0]
     velocity_prior = consts[1]
     goal_prior = consts[2]
     offset_cost = consts[3]
@@ -359,18 +353,12 @@ def score_pieces(
                             zs[d, 1] = z1
                             zs[d, 2] = z2
                         else:  # nearly singular: pivoted elimination
-                            a00, a01, a02, a11, a12, a22 = normal_matrix(
-                                xx[p],
-                                idx,
-                                d,
-                                1.0 / tau,
-                                noise[p, d],
-                                anchored[p, d],
-                                learned,
-                                start_weight,
-                                velocity_prior,
-                                goal_prior,
-                            )
+                            a00 = factors[p, idx, d, 1]
+                            a01 = factors[p, idx, d, 2]
+                            a02 = factors[p, idx, d, 3]
+                            a11 = factors[p, idx, d, 4]
+                            a12 = factors[p, idx, d, 5]
+                            a22 = factors[p, idx, d, 6]
                             a[0, 0] = a00
                             a[0, 1] = a01
                             a[0, 2] = a02

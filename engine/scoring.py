@@ -245,7 +245,6 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             shared,
             kfirst,
             arr["force"],
-            arr["xx"],
             arr["factors"],
             arr["az_bz"],
             arr["scaled"],

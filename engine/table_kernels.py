@@ -177,10 +177,11 @@ def factor_tables(
     Returns
     -------
     ndarray, shape (total, n_dof, 12)
-        ``ok, l10, l20, l21, 1/l00, 1/l11, 1/l22`` of ``A = L L^T`` (``ok = 0`` where the
-        matrix is too close to singular for the factor: the caller then eliminates),
-        then ``sum X F`` (3), ``sum F^2`` and a pad: everything the scoring reads of one
-        entry, adjacent in memory.
+        ``ok, l10, l20, l21, 1/l00, 1/l11, 1/l22`` of ``A = L L^T``, or ``0`` and the
+        upper triangle ``a00, a01, a02, a11, a12, a22`` of ``A`` where the matrix is too
+        close to singular for the factor (the caller then eliminates), then
+        ``sum X F`` (3), ``sum F^2`` and a pad: everything the scoring reads of one entry,
+        adjacent in memory.
     """
     total, n_dof = xx.shape[0], xx.shape[1]
     out = np.zeros((total, n_dof, 12))
@@ -208,6 +209,13 @@ def factor_tables(
                     velocity_prior,
                     goal_prior,
                 )
+                # where the factor is rejected the entry keeps the matrix itself
+                out[j, d, 1] = a00
+                out[j, d, 2] = a01
+                out[j, d, 3] = a02
+                out[j, d, 4] = a11
+                out[j, d, 5] = a12
+                out[j, d, 6] = a22
                 l00 = np.sqrt(a00) if a00 > 0.0 else 0.0
                 if l00 == 0.0:
                     continue

@@ -96,3 +96,63 @@ def test_warm_up_compiles_the_kernels_and_returns_its_duration():
     assert seconds >= 0.0
     for kernel in (bank_tables, factor_tables, score_pieces, shared_sums):
         assert kernel.signatures, f"{kernel.py_func.__name__} was not compiled"
+
+
+@pytest.mark.parametrize("learned", [True, False])
+def test_entries_without_a_factor_are_eliminated_to_the_same_fit(
+    offset_bank, paper_sequence, learned
+):
+    """Where a normal matrix is refused its factor, the kernel solves the kept matrix.
+
+    Every entry is marked refused (its matrix written where the factor would be, as
+    ``factor_tables`` does for a nearly singular one): the pivoted elimination must give
+    the fits the Cholesky path gives.
+    """
+    from engine import scoring
+    from engine.bank_stack import BankStack, stack_entry
+    from engine.table_kernels import normal_matrix
+
+    prim, bank = offset_bank
+    y = paper_sequence(1).positions[40:]
+    lengths = np.array([60, 95, 130, 170, 220, 290])
+    scale = length_scale(y, DT)
+
+    def fits(refuse: bool):
+        entry = stack_entry(bank, scoring.R_LO, scoring.R_HI)
+        stack = BankStack(entry, scoring.model_constants(), learned=learned)
+        stack.append(
+            entry, noise=prim.noise if learned else None, anchored=~prim.scaled, anchor=prim.delta_g
+        )
+        arrays = stack.arrays()
+        if refuse:
+            t, c = entry.tables, stack.consts
+            nz = arrays["noise"][0]
+            anc = arrays["anchored"][0]
+            factors = np.array(arrays["factors"])
+            for r in range(t.lo.shape[0]):
+                for k in range(t.lo[r], t.hi[r] + 1):
+                    j = t.start[r] + k - t.lo[r]
+                    for d in range(nz.shape[0]):
+                        factors[0, j, d, 0] = 0.0
+                        factors[0, j, d, 1:7] = normal_matrix.py_func(
+                            t.xx,
+                            j,
+                            d,
+                            1.0 / stack.taus[r],
+                            nz[d],
+                            anc[d],
+                            learned,
+                            c[0],
+                            c[1],
+                            c[2],
+                        )
+            stack._stacked = dict(arrays, factors=factors)
+        velocities = np.gradient(y, DT, axis=0)
+        return scoring.fit_stack_starts(stack, y, [0], [lengths], scale, velocities=velocities)[0]
+
+    want, got = fits(False), fits(True)
+    assert np.isfinite(want.score).sum() >= 6
+    np.testing.assert_array_equal(got.row, want.row)
+    np.testing.assert_allclose(got.score, want.score, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(got.theta, want.theta, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(got.misfit, want.misfit, rtol=1e-8, atol=1e-9)
