@@ -36,8 +36,9 @@ Sections:
 ``memory``
     In a child process, so the peak is its own: segment a 10-minute, 100 Hz, 3-DOF
     recording (kitchen movements chained, :func:`fixtures.sequences.make_sequence`) with
-    the kitchen library (:mod:`benchmarks.speed_memory`); peak resident memory
-    (``VmHWM``) and wall time.
+    the kitchen library (:mod:`benchmarks.speed_memory`), learning off and then on (the
+    service's default; the recording holds library movements only, so what is learned
+    is false novelty); peak resident memory (``VmHWM``), wall time, primitives learned.
 
 ``--quick`` runs 2 sequences, 1 repeat and a 1-minute recording for the memory section
 (well under a minute in all).
@@ -347,19 +348,15 @@ def run_scaling(args, seqs, report) -> None:
     report["scaling"] = out
 
 
-def run_memory(args, report) -> None:
-    seconds = args.memory_seconds
-    print(
-        f"\n== Memory: {seconds / 60:g}-minute, {1 / MEMORY_DT:.0f} Hz, 3-DOF recording, "
-        "kitchen library, in a child process =="
-    )
+def _memory_child(seconds: float, learn: bool) -> dict:
     root = Path(__file__).resolve().parent.parent
     env = dict(
         os.environ,
         PYTHONPATH=os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")])),
     )
+    argv = [sys.executable, "-m", "benchmarks.speed_memory", str(seconds)]
     proc = subprocess.run(
-        [sys.executable, "-m", "benchmarks.speed_memory", str(seconds)],
+        argv + (["--learn"] if learn else []),
         cwd=root,
         env=env,
         capture_output=True,
@@ -368,20 +365,33 @@ def run_memory(args, report) -> None:
     )
     if proc.returncode != 0:
         print(f"child failed ({proc.returncode}): {proc.stderr.strip()[-2000:]}")
-        report["memory"] = {"error": proc.stderr.strip()[-2000:]}
-        return
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
-    report["memory"] = out
-    full = seconds >= MEMORY_SECONDS
-    verdict = _met(out["peak_rss_mb"] < TARGETS["peak_rss_mb"])
-    if not full:
-        verdict += f" at {seconds:g} s (the target is for {MEMORY_SECONDS:g} s)"
+        return {"error": proc.stderr.strip()[-2000:]}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run_memory(args, report) -> None:
+    seconds = args.memory_seconds
     print(
-        f"{out['samples']} samples: peak RSS {out['peak_rss_mb']:.0f} MB "
-        f"({out['peak_rss_mb_before_segment']:.0f} MB before segmenting), "
-        f"{out['wall_seconds']:.1f} s wall ({out['samples_per_second']:.0f} samples/s); "
-        f"target < {TARGETS['peak_rss_mb']:.0f} MB: {verdict}"
+        f"\n== Memory: {seconds / 60:g}-minute, {1 / MEMORY_DT:.0f} Hz, 3-DOF recording, "
+        "kitchen library, in a child process =="
     )
+    full = seconds >= MEMORY_SECONDS
+    for learn, key in ((False, "memory"), (True, "memory_learning")):
+        out = _memory_child(seconds, learn)
+        report[key] = out
+        if "error" in out:
+            continue
+        verdict = _met(out["peak_rss_mb"] < TARGETS["peak_rss_mb"])
+        if not full:
+            verdict += f" at {seconds:g} s (the target is for {MEMORY_SECONDS:g} s)"
+        print(
+            f"learning {'on ' if learn else 'off'}: {out['samples']} samples, "
+            f"peak RSS {out['peak_rss_mb']:.0f} MB "
+            f"({out['peak_rss_mb_before_segment']:.0f} MB before segmenting), "
+            f"{out['wall_seconds']:.1f} s wall ({out['samples_per_second']:.0f} samples/s), "
+            f"{out['primitives_learned']} primitives learned; "
+            f"target < {TARGETS['peak_rss_mb']:.0f} MB: {verdict}"
+        )
 
 
 SECTIONS = ("throughput", "dtw", "scaling", "memory")

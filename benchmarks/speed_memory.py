@@ -1,9 +1,10 @@
 """The memory section of :mod:`benchmarks.speed`, run in a child process of its own.
 
-``python -m benchmarks.speed_memory SECONDS`` segments ``SECONDS`` of chained kitchen
-movements at 100 Hz (3 DOF) with the kitchen library, learning off, and prints one JSON
-line: peak resident memory before and after segmenting, and wall time. A process of its
-own, so the peak is the segmentation's and not the benchmark's.
+``python -m benchmarks.speed_memory SECONDS [--learn]`` segments ``SECONDS`` of chained
+kitchen movements at 100 Hz (3 DOF) with the kitchen library, learning off (or on, the
+service's default, with ``--learn``), and prints one JSON line: peak resident memory
+before and after segmenting, wall time and the number of primitives learned. A process
+of its own, so the peak is the segmentation's and not the benchmark's.
 """
 
 from __future__ import annotations
@@ -62,14 +63,14 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def memory_child(seconds: float) -> dict:
+def memory_child(seconds: float, *, learn: bool = False) -> dict:
     """Run in the child: segment the long recording, return peak RSS and wall time."""
     library = kitchen_library()
     engine.warm_up()
     y = memory_recording(seconds)
     before = peak_rss_mb()
     t0 = time.perf_counter()
-    engine.segment(y, MEMORY_DT, library, engine.SegmentOptions(learn=False))
+    result = engine.segment(y, MEMORY_DT, library, engine.SegmentOptions(learn=learn))
     wall = time.perf_counter() - t0
     peak = peak_rss_mb()
     return {
@@ -82,8 +83,11 @@ def memory_child(seconds: float) -> dict:
         "samples_per_second": y.shape[0] / wall,
         "peak_rss_mb_before_segment": before,
         "peak_rss_mb": peak,
+        "learn": learn,
+        "primitives_learned": len(result.learned),
+        "segments": len(result.segments),
     }
 
 
 if __name__ == "__main__":
-    print(json.dumps(memory_child(float(sys.argv[1]))))
+    print(json.dumps(memory_child(float(sys.argv[1]), learn="--learn" in sys.argv[2:])))

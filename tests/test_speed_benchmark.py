@@ -39,6 +39,8 @@ def test_quick_run_writes_positive_numbers(tmp_path):
     for table in scaling.values():
         sec = table["steady"]["seconds_per_recording"]
         assert len(sec) == len(table["steady"]["time_ratio"]) and all(map(_positive, sec))
-    memory = report["memory"]
-    assert memory["samples"] == 2000 and memory["n_dof"] == 3
-    assert _positive(memory["peak_rss_mb"]) and _positive(memory["wall_seconds"])
+    for key, learn in (("memory", False), ("memory_learning", True)):
+        memory = report[key]
+        assert memory["samples"] == 2000 and memory["n_dof"] == 3 and memory["learn"] is learn
+        assert _positive(memory["peak_rss_mb"]) and _positive(memory["wall_seconds"])
+        assert memory["segments"] > 0 and memory["primitives_learned"] >= 0
