@@ -179,7 +179,11 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
     n_prim, n_dof = len(stack), y.shape[1]
     uniq, inverse = [], []
     for lens in lengths:
-        u, inv = np.unique(np.asarray(lens, dtype=np.int64), return_inverse=True)
+        lens = np.asarray(lens, dtype=np.int64)
+        if lens.shape[0] < 2 or bool(np.all(lens[1:] > lens[:-1])):
+            u, inv = lens, slice(0, lens.shape[0])  # already sorted and distinct
+        else:
+            u, inv = np.unique(lens, return_inverse=True)
         uniq.append(u)
         inverse.append(inv)
     n_s = len(starts)
