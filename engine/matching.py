@@ -41,16 +41,20 @@ class PieceMatches:
         Last sample of each piece (inclusive).
     score : ndarray, shape (n_primitives, n_ends)
     tau : ndarray, shape (n_primitives, n_ends)
-    theta : ndarray, shape (n_primitives, n_ends, n_dof, 3)
+    best_theta : ndarray, shape (n_ends, n_dof, 3)
+        ``(g, p0, v0)`` of the best primitive of each end (the one :meth:`best` names):
+        the only fits the searches use, so the matcher keeps no other (its cache holds
+        every piece start of a recording).
     misfit : ndarray, shape (n_primitives, n_ends)
         Reduced chi-square of each fit (see :class:`engine.scoring.PieceFits`).
+    phase0 : ndarray, shape (n_primitives, n_ends)
     """
 
     start: int
     ends: NDArray[np.int64]
     score: FloatArray
     tau: FloatArray
-    theta: FloatArray
+    best_theta: FloatArray
     misfit: FloatArray
     phase0: FloatArray
 
@@ -299,16 +303,21 @@ class LibraryMatcher:
                 n_e = ends.shape[0]
                 score = np.full((n_p, n_e), -np.inf)
                 tau = np.zeros((n_p, n_e))
-                theta = np.zeros((n_p, n_e, n_dof, 3))
                 misfit = np.full((n_p, n_e), np.inf)
                 phase0 = np.zeros((n_p, n_e))
+                theta = np.zeros((n_e, n_dof, 3))
                 hit = self._cache.get(keys[r_i][0])
                 if hit is not None:
-                    score[:done], tau[:done], theta[:done] = hit.score, hit.tau, hit.theta
+                    score[:done], tau[:done] = hit.score, hit.tau
                     misfit[:done], phase0[:done] = hit.misfit, hit.phase0
+                    theta[:] = hit.best_theta
                 fresh = by_request.get(r_i)
                 if fresh is not None:
-                    score[done:], tau[done:], theta[done:], misfit[done:], phase0[done:] = fresh
+                    score[done:], tau[done:], _, misfit[done:], phase0[done:] = fresh
+                    # the first best of all: a primitive added since wins only if better
+                    m = np.argmax(score, axis=0)
+                    won = np.nonzero(m >= done)[0]
+                    theta[won] = fresh[2][m[won] - done, won]
                 out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
                 self._cache[keys[r_i][0]] = out
                 if np.all(np.diff(ends) > 0):
@@ -334,7 +343,7 @@ class LibraryMatcher:
                 ends,
                 pm.score[:, at],
                 pm.tau[:, at],
-                pm.theta[:, at],
+                pm.best_theta[at],
                 pm.misfit[:, at],
                 pm.phase0[:, at],
             )

@@ -140,7 +140,7 @@ def global_search(
                         int(m[e]),
                         float(sc[e]),
                         float(pm.tau[m[e], e]),
-                        pm.theta[m[e], e],
+                        pm.best_theta[e],
                         float(pm.misfit[m[e], e]),
                         float(pm.phase0[m[e], e]),
                     ),
@@ -194,7 +194,7 @@ def greedy_step(
         int(m[k]),
         float(sc[k]),
         float(pm.tau[m[k], k]),
-        pm.theta[m[k], k],
+        pm.best_theta[k],
         float(pm.misfit[m[k], k]),
         float(pm.phase0[m[k], k]),
     )

@@ -302,7 +302,7 @@ def test_matcher_answers_a_subset_of_cached_ends_as_a_fresh_matcher_would(
     got = warm.match(3, subset)
     want = matcher().match(3, subset)
     assert np.array_equal(got.ends, subset)
-    for name in ("score", "tau", "theta", "misfit", "phase0"):
+    for name in ("score", "tau", "best_theta", "misfit", "phase0"):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
     # a request holding an end the cache lacks is computed, not sliced
     other = np.array([41, 47])
@@ -324,3 +324,30 @@ def test_bank_cache_reuses_equal_primitives_and_never_an_edited_one(mixed_primit
     assert not np.array_equal(other.force, first.force)
     assert cached_entry(mixed_primitive, taus[:-1], 120, drawing.DT, phase0[:-1]) is not first
     assert cached_entry(mixed_primitive, taus, 120, drawing.DT, phase0 + 0.07) is not first
+
+
+def test_matches_extended_by_added_primitives_equal_fresh_matches(drawing_library, noisy_piece):
+    from engine.matching import LibraryMatcher
+
+    y = np.vstack([noisy_piece, noisy_piece[1:] - noisy_piece[0] + noisy_piece[-1]])
+
+    def matcher(prims):
+        m = LibraryMatcher(
+            y, drawing.DT, length_scale(y, drawing.DT), min_duration=0.3, max_duration=3.0
+        )
+        m.extend(prims)
+        return m
+
+    ends = np.arange(40, 290, 9)
+    grown = matcher(drawing_library[:3])
+    before = grown.match(3, ends)
+    for p in drawing_library[3:]:
+        grown.add(p, cache=False)
+    got = grown.match(3, ends)
+    want = matcher(drawing_library).match(3, ends)
+    assert got.score.shape[0] == len(drawing_library) > before.score.shape[0]
+    for name in ("score", "tau", "misfit", "phase0"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    np.testing.assert_allclose(got.best_theta, want.best_theta, rtol=1e-12, atol=1e-12)
+    # some ends change their best primitive, so the kept fits were really replaced
+    assert np.any(got.best()[0] != before.best()[0])
