@@ -80,6 +80,10 @@ class FitsView:
     phase0: FloatArray
 
 
+#: Most stacks of primitives learned in one run kept built (about 5-10 MB each); the
+#: others are rebuilt from their primitive when a request needs them again.
+LEARNED_STACKS_KEPT = 4
+
 #: Most primitives whose stack entries are kept between segmentations (about 4-10 MB each
 #: on the default 2D grid): a library used for many recordings is simulated once.
 ENTRY_CACHE_SIZE = 64
@@ -171,8 +175,12 @@ class LibraryMatcher:
         self._row_taus = np.tile(self.taus, len(self.phase_offsets))
         self._row_phase0 = np.repeat(np.asarray(self.phase_offsets, dtype=float), len(self.taus))
         # primitives grouped by grid and gains: (stack, position in it) per primitive
-        self._stacks: list[BankStack] = []
+        self._stacks: list[BankStack | None] = []
         self._where: list[tuple[int, int]] = []
+        # stacks of primitives learned in this run, by stack index: their primitive (to
+        # rebuild an evicted stack) and the most recently used ones still built
+        self._learned: dict[int, Primitive] = {}
+        self._built: list[int] = []
         self._cache: dict[tuple[int, tuple[int, ...]], PieceMatches] = {}
         # cached matches per start, to answer a request for a subset of their ends
         self._by_start: dict[int, set[tuple[int, tuple[int, ...]]]] = {}
@@ -184,28 +192,64 @@ class LibraryMatcher:
         ``cache=False`` keeps its tables out of the memo shared between runs (for
         primitives learned in this run).
         """
+        if not cache:
+            # A primitive learned in this run gets a stack of its own (growing a shared
+            # one would copy every primitive's tables again for each primitive learned),
+            # kept built only while among the LEARNED_STACKS_KEPT most recently used: the
+            # searches fit it once for every piece start and then read their cache.
+            s_i = len(self._stacks)
+            self._stacks.append(None)
+            self._learned[s_i] = primitive
+            self._where.append((s_i, 0))
+            self.primitives.append(primitive)
+            self._stack(s_i)
+            return
         entry = cached_entry(
             primitive, self._row_taus, self.max_len, self.dt, self._row_phase0, cache=cache
         )
-        # A primitive learned in this run gets a stack of its own: growing a shared one
-        # would copy every primitive's tables again for each primitive learned.
-        s_i = (
-            next((i for i, st in enumerate(self._stacks) if st.compatible(entry)), None)
-            if cache
-            else None
+        s_i = next(
+            (
+                i
+                for i, st in enumerate(self._stacks)
+                if i not in self._learned and st is not None and st.compatible(entry)
+            ),
+            None,
         )
         if s_i is None:
             self._stacks.append(BankStack(entry, model_constants(), learned=self.learned_noise))
             s_i = len(self._stacks) - 1
         stack = self._stacks[s_i]
+        self._append(stack, entry, primitive)
+        self._where.append((s_i, len(stack) - 1))
+        self.primitives.append(primitive)
+
+    def _append(self, stack: BankStack, entry: StackEntry, primitive: Primitive) -> None:
         stack.append(
             entry,
             noise=primitive.noise if self.learned_noise else None,
             anchored=~primitive.scaled,
             anchor=primitive.delta_g,
         )
-        self._where.append((s_i, len(stack) - 1))
-        self.primitives.append(primitive)
+
+    def _stack(self, s_i: int) -> BankStack:
+        """Stack ``s_i``, rebuilt first if it is a learned primitive's and was evicted."""
+        stack = self._stacks[s_i]
+        if s_i in self._learned:
+            if stack is None:
+                prim = self._learned[s_i]
+                entry = cached_entry(
+                    prim, self._row_taus, self.max_len, self.dt, self._row_phase0, cache=False
+                )
+                stack = BankStack(entry, model_constants(), learned=self.learned_noise)
+                self._append(stack, entry, prim)
+                self._stacks[s_i] = stack
+            if s_i in self._built:
+                self._built.remove(s_i)
+            self._built.append(s_i)
+            while len(self._built) > LEARNED_STACKS_KEPT:
+                self._stacks[self._built.pop(0)] = None
+        assert stack is not None
+        return stack
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
         """Add several primitives."""
@@ -222,10 +266,11 @@ class LibraryMatcher:
         """
         parts: list[list[tuple]] = [[] for _ in starts]
         order: list[int] = []
-        for s_i, stack in enumerate(self._stacks):
+        for s_i in range(len(self._stacks)):
             todo = [i for i, (s, _) in enumerate(self._where) if s == s_i and i >= done]
             if not todo:
                 continue
+            stack = self._stack(s_i)
             pos = np.array([self._where[i][1] for i in todo], dtype=np.int64)
             fits = fit_stack_starts(
                 stack,
@@ -255,7 +300,7 @@ class LibraryMatcher:
     def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
         """Fit one primitive (by index) to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
         s_i, pos = self._where[index]
-        stack = self._stacks[s_i]
+        stack = self._stack(s_i)
         lengths = np.asarray(ends, dtype=np.int64) - start + 1
         fits = fit_stack_starts(
             stack, self.y, [start], [lengths], self.scale, velocities=self.velocity, p_from=pos
