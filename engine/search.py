@@ -17,7 +17,9 @@ goal and start). A piece may also be *new*: it is then worth what its best primi
 would be worth if that primitive's misfit (reduced chi-square) sat exactly at the
 novelty threshold, minus ``NEW_PENALTY``; so a piece is new when no primitive explains
 it within the noise the primitive showed in training. New pieces are learned one at a
-time and the search is repeated (see :mod:`engine.segmentation`).
+time and the search is repeated (see :mod:`engine.segmentation`, which also refuses new
+pieces that the search without new pieces explains well, and repeats the search with
+them forbidden).
 
 Greedy search
 -------------
@@ -89,7 +91,12 @@ def _edges(nodes: NDArray[np.int64], i: int, p: SearchParams) -> NDArray[np.int6
 
 
 def global_search(
-    matcher: LibraryMatcher, nodes: NDArray[np.int64], params: SearchParams, *, allow_new: bool
+    matcher: LibraryMatcher,
+    nodes: NDArray[np.int64],
+    params: SearchParams,
+    *,
+    allow_new: bool,
+    forbid: frozenset[tuple[int, int]] = frozenset(),
 ) -> list[Piece]:
     """Best partition of the recording by dynamic programming over ``nodes``.
 
@@ -97,7 +104,8 @@ def global_search(
     The programme has two states per node: the piece ending there was explained by a
     library primitive, or it was new. A new piece right after another new one costs
     ``params.new_after_new`` more: without it a new movement is cheaper in two halves,
-    each with a smaller extent and so a tighter noise model, than whole.
+    each with a smaller extent and so a tighter noise model, than whole. ``forbid`` holds
+    ``(start, end)`` sample pairs that may not be a new piece.
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
@@ -121,6 +129,9 @@ def global_search(
             # same noise level as the best primitive, misfit at the threshold
             fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
             new_val = dur * (sc - fit + params.threshold) - params.new_penalty
+            for e, j in enumerate(js if forbid else ()):
+                if (int(nodes[i]), int(nodes[j])) in forbid:
+                    new_val[e] = -np.inf
         else:
             new_val = np.full(js.shape[0], -np.inf)
         from_state = int(np.argmax(best[i]))

@@ -1,0 +1,78 @@
+"""Learning only what the library cannot explain (engine.segmentation, engine.search)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine import segmentation
+from engine.matching import LibraryMatcher
+from engine.result import SegmentOptions
+from engine.scoring import length_scale
+from engine.search import NEW, SearchParams, global_search
+from engine.segmentation import segment
+from fixtures import drawing
+from fixtures.sequences import make_sequence
+
+DT = drawing.DT
+
+
+def _table2_sequence(held_out_instances, k: int, variant: str = "paper"):
+    """Sequence ``k`` of Table 2's seed 0 (``benchmarks.table2.build_sequences``)."""
+    rng = np.random.default_rng([0, k, 7])
+    return make_sequence(held_out_instances, DT, rng, variant=variant)
+
+
+def _matcher_and_nodes(seq, library):
+    from engine.candidates import candidate_points
+
+    y = seq.positions
+    matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
+    matcher.extend(library)
+    nodes = np.unique(np.concatenate([[0], candidate_points(y, DT), [y.shape[0] - 1]]))
+    params = SearchParams(min_len=31, max_len=301, dt=DT)
+    return matcher, nodes.astype(np.int64), params
+
+
+def test_forbidden_span_is_never_a_new_piece(drawing_library, held_out_instances):
+    """``forbid`` removes exactly the listed (start, end) pairs from the new pieces."""
+    seq = _table2_sequence(held_out_instances, 2)
+    lib = [p for p in drawing_library if p.name != "squiggle-long"]
+    matcher, nodes, params = _matcher_and_nodes(seq, lib)
+    pieces = global_search(matcher, nodes, params, allow_new=True)
+    new = [(p.start, p.end) for p in pieces if p.primitive == NEW]
+    assert new
+    again = global_search(matcher, nodes, params, allow_new=True, forbid=frozenset(new))
+    assert not {(p.start, p.end) for p in again if p.primitive == NEW} & set(new)
+
+
+def test_library_movements_teach_nothing(drawing_library, held_out_instances):
+    """Table 2 seed 0, paper sequence 2, complete library, learning on: nothing is learned.
+
+    Without the check the search took the end of squiggle-long and most of
+    semicircle-lt for one new piece (library pieces of misfit <= 0.38 cover it) and
+    learned it.
+    """
+    seq = _table2_sequence(held_out_instances, 2)
+    r = segment(seq.positions, DT, drawing_library, SegmentOptions(learn=True))
+    assert r.learned == ()
+    assert [s.primitive_name for s in r.segments] == list(seq.labels)
+
+
+def test_check_can_be_turned_off(drawing_library, held_out_instances, monkeypatch):
+    """With ``VERIFY_MISFIT = None`` the spurious primitive of the case above comes back."""
+    monkeypatch.setattr(segmentation, "VERIFY_MISFIT", None)
+    seq = _table2_sequence(held_out_instances, 2)
+    r = segment(seq.positions, DT, drawing_library, SegmentOptions(learn=True))
+    assert len(r.learned) == 1
+
+
+def test_missing_primitive_is_still_learned(drawing_library, held_out_instances):
+    """The same sequence without squiggle-long: its occurrence is learned and labelled."""
+    seq = _table2_sequence(held_out_instances, 2)
+    lib = [p for p in drawing_library if p.name != "squiggle-long"]
+    r = segment(seq.positions, DT, lib, SegmentOptions(learn=True))
+    assert len(r.learned) >= 1
+    b = seq.boundaries
+    i = seq.labels.index("squiggle-long")
+    ov = [max(0, min(b[i + 1], s.end) - max(b[i], s.start)) for s in r.segments]
+    assert r.segments[int(np.argmax(ov))].learned
