@@ -17,9 +17,8 @@ goal and start). A piece may also be *new*: it is then worth what its best primi
 would be worth if that primitive's misfit (reduced chi-square) sat exactly at the
 novelty threshold, minus ``NEW_PENALTY``; so a piece is new when no primitive explains
 it within the noise the primitive showed in training. New pieces are learned one at a
-time and the search is repeated (see :mod:`engine.segmentation`, which also refuses new
-pieces that the search without new pieces explains well, and repeats the search with
-them forbidden).
+time and the search is repeated (see :mod:`engine.segmentation`); a piece wholly inside
+samples that the library explains well may not be new (``explained``).
 
 Greedy search
 -------------
@@ -96,7 +95,7 @@ def global_search(
     params: SearchParams,
     *,
     allow_new: bool,
-    forbid: frozenset[tuple[int, int]] = frozenset(),
+    explained: NDArray[np.bool_] | None = None,
 ) -> list[Piece]:
     """Best partition of the recording by dynamic programming over ``nodes``.
 
@@ -104,8 +103,10 @@ def global_search(
     The programme has two states per node: the piece ending there was explained by a
     library primitive, or it was new. A new piece right after another new one costs
     ``params.new_after_new`` more: without it a new movement is cheaper in two halves,
-    each with a smaller extent and so a tighter noise model, than whole. ``forbid`` holds
-    ``(start, end)`` sample pairs that may not be a new piece.
+    each with a smaller extent and so a tighter noise model, than whole.
+
+    ``explained`` (one flag per sample) marks samples the library explains well; a piece
+    whose samples ``start .. end - 1`` are all marked may not be new.
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
@@ -115,6 +116,10 @@ def global_search(
     # Every piece's scores are independent of the programme: compute them in one pass.
     edges = [_edges(nodes, i, params) for i in range(k - 1)]
     matcher.match_many([(int(nodes[i]), nodes[js]) for i, js in enumerate(edges) if js.shape[0]])
+    # unexplained samples before each sample
+    loose = None
+    if explained is not None:
+        loose = np.concatenate([[0], np.cumsum(~np.asarray(explained, dtype=bool))])
     for i in range(k - 1):
         if not np.any(np.isfinite(best[i])):
             continue
@@ -129,9 +134,8 @@ def global_search(
             # same noise level as the best primitive, misfit at the threshold
             fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
             new_val = dur * (sc - fit + params.threshold) - params.new_penalty
-            for e, j in enumerate(js if forbid else ()):
-                if (int(nodes[i]), int(nodes[j])) in forbid:
-                    new_val[e] = -np.inf
+            if loose is not None:
+                new_val[loose[nodes[js]] == loose[nodes[i]]] = -np.inf
         else:
             new_val = np.full(js.shape[0], -np.inf)
         from_state = int(np.argmax(best[i]))

@@ -36,16 +36,14 @@ MAX_LEARNED = 20
 #: Table 2 sequences of seed 0 it gives co-articulated 15/20, 94 cuts (0.5: 13/20, 92),
 #: and it is as good or better on seed 1 (9/20, 82 both) and on LASA (80 -> 82 cuts).
 OVERLAP_SHARE = 0.4
-#: A new piece is not learned when the search without new pieces covers all of it with
-#: library pieces whose misfit (reduced chi-square) stays below this; the search is then
-#: repeated with that piece forbidden. Such a "new" piece only won because it is cheaper
-#: than two cuts near a blend of two library movements (the extent-relative noise model
-#: favours long pieces there), not because nothing explains it. ``None`` turns the check
-#: off. Complete-library true matches have misfit median ~0.2; on Table 2 (seeds 0-2,
-#: 120 sequences) 0.4 and 0.5 act alike, 0.6 starts refusing real new movements.
+#: A new piece may not lie wholly in samples that the search without new pieces explains
+#: with library pieces of misfit (reduced chi-square) below this. Such a "new" piece only
+#: won because one piece across a blend of two library movements is cheaper than a cut
+#: there (the extent-relative noise model favours long pieces), not because nothing
+#: explains it. ``None`` turns the check off. Complete-library true matches have misfit
+#: median ~0.2; on Table 2 (seeds 0-2, 120 sequences per variant) 0.4 and 0.5 act alike,
+#: 0.6 starts to refuse real new movements.
 VERIFY_MISFIT: float | None = 0.5
-#: Most new pieces one run may refuse (after that, new pieces are learned unchecked).
-MAX_REFUSED = 20
 
 
 def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
@@ -208,26 +206,20 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         # piece, cut where the model evidence is largest (Step 3 of the paper).
         end = _evidence_end(matcher, nodes, 0, params, options)
         learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
-    forbid: set[tuple[int, int]] = set()
-    library_only: tuple[int, list[Piece]] | None = None
     learned = 0
     while learned <= MAX_LEARNED:
-        pieces = global_search(
-            matcher, nodes, params, allow_new=options.learn, forbid=frozenset(forbid)
-        )
+        explained = None
+        if options.learn and VERIFY_MISFIT is not None:
+            explained = _explained(
+                global_search(matcher, nodes, params, allow_new=False),
+                matcher.y.shape[0],
+                VERIFY_MISFIT,
+            )
+        pieces = global_search(matcher, nodes, params, allow_new=options.learn, explained=explained)
         new = [p for p in pieces if p.primitive == NEW]
         if not new:
             return pieces
         first = new[0]
-        if VERIFY_MISFIT is not None and len(forbid) < MAX_REFUSED:
-            if library_only is None or library_only[0] != len(matcher.primitives):
-                library_only = (
-                    len(matcher.primitives),
-                    global_search(matcher, nodes, params, allow_new=False),
-                )
-            if _explained(library_only[1], first, VERIFY_MISFIT):
-                forbid.add((first.start, first.end))
-                continue
         learned += 1
         learn(first)
         if progress:
@@ -235,10 +227,18 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
     return global_search(matcher, nodes, params, allow_new=False)
 
 
-def _explained(library_only: Sequence[Piece], piece: Piece, misfit: float) -> bool:
-    """Whether the library pieces overlapping ``piece`` all fit with misfit below ``misfit``."""
-    inside = [p for p in library_only if p.end > piece.start and p.start < piece.end]
-    return bool(inside) and all(p.misfit < misfit for p in inside)
+def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:
+    """Per sample: whether the library piece covering it fits with misfit below ``misfit``.
+
+    Sample ``i`` belongs to the piece with ``start <= i < end`` (the last sample to the
+    last piece).
+    """
+    out = np.zeros(n, dtype=bool)
+    for p in library_only:
+        out[p.start : p.end] = p.misfit < misfit
+    if library_only:
+        out[-1] = library_only[-1].misfit < misfit
+    return out
 
 
 def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:

@@ -8,7 +8,7 @@ from engine import segmentation
 from engine.matching import LibraryMatcher
 from engine.result import SegmentOptions
 from engine.scoring import length_scale
-from engine.search import NEW, SearchParams, global_search
+from engine.search import NEW, Piece, SearchParams, global_search
 from engine.segmentation import segment
 from fixtures import drawing
 from fixtures.sequences import make_sequence
@@ -33,16 +33,35 @@ def _matcher_and_nodes(seq, library):
     return matcher, nodes.astype(np.int64), params
 
 
-def test_forbidden_span_is_never_a_new_piece(drawing_library, held_out_instances):
-    """``forbid`` removes exactly the listed (start, end) pairs from the new pieces."""
+def test_no_new_piece_inside_explained_samples(drawing_library, held_out_instances):
+    """With ``explained`` set around a new piece, no new piece lies wholly inside it."""
     seq = _table2_sequence(held_out_instances, 2)
     lib = [p for p in drawing_library if p.name != "squiggle-long"]
     matcher, nodes, params = _matcher_and_nodes(seq, lib)
     pieces = global_search(matcher, nodes, params, allow_new=True)
-    new = [(p.start, p.end) for p in pieces if p.primitive == NEW]
+    new = [p for p in pieces if p.primitive == NEW]
     assert new
-    again = global_search(matcher, nodes, params, allow_new=True, forbid=frozenset(new))
-    assert not {(p.start, p.end) for p in again if p.primitive == NEW} & set(new)
+    explained = np.zeros(seq.positions.shape[0], dtype=bool)
+    a, b = new[0].start - 20, new[0].end + 20
+    explained[a:b] = True
+    again = global_search(matcher, nodes, params, allow_new=True, explained=explained)
+    assert not [p for p in again if p.primitive == NEW and a <= p.start and p.end <= b]
+    # nothing explained: the same answer as without the mask
+    free = global_search(matcher, nodes, params, allow_new=True, explained=np.zeros_like(explained))
+    assert [(p.start, p.end, p.primitive) for p in free] == [
+        (p.start, p.end, p.primitive) for p in pieces
+    ]
+
+
+def test_explained_marks_the_samples_of_well_fitting_pieces():
+    """Samples start .. end - 1 of each piece carry its verdict; the last sample the last's."""
+    pieces = [
+        Piece(0, 4, 0, 0.0, 1.0, np.zeros((1, 3)), misfit=0.2),
+        Piece(4, 7, 1, 0.0, 1.0, np.zeros((1, 3)), misfit=0.9),
+        Piece(7, 9, 0, 0.0, 1.0, np.zeros((1, 3)), misfit=0.1),
+    ]
+    out = segmentation._explained(pieces, 10, 0.5)
+    assert out.tolist() == [True] * 4 + [False] * 3 + [True] * 3
 
 
 def test_library_movements_teach_nothing(drawing_library, held_out_instances):
