@@ -36,6 +36,14 @@ MAX_LEARNED = 20
 #: Table 2 sequences of seed 0 it gives co-articulated 15/20, 94 cuts (0.5: 13/20, 92),
 #: and it is as good or better on seed 1 (9/20, 82 both) and on LASA (80 -> 82 cuts).
 OVERLAP_SHARE = 0.4
+#: A new piece may not lie wholly in samples that the search without new pieces explains
+#: with library pieces of misfit (reduced chi-square) below this. Such a "new" piece only
+#: won because one piece across a blend of two library movements is cheaper than a cut
+#: there (the extent-relative noise model favours long pieces), not because nothing
+#: explains it. ``None`` turns the check off. Complete-library true matches have misfit
+#: median ~0.2; on Table 2 (seeds 0-2, 120 sequences per variant) 0.4 and 0.5 act alike,
+#: 0.6 starts to refuse real new movements.
+VERIFY_MISFIT: float | None = 0.5
 
 
 def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
@@ -200,16 +208,39 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         # piece, cut where the model evidence is largest (Step 3 of the paper).
         end = _evidence_end(matcher, nodes, 0, params, options)
         learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
-    for _ in range(MAX_LEARNED + 1):
-        pieces = global_search(matcher, nodes, params, allow_new=options.learn)
+    learned = 0
+    while learned <= MAX_LEARNED:
+        explained = None
+        if options.learn and VERIFY_MISFIT is not None:
+            explained = _explained(
+                global_search(matcher, nodes, params, allow_new=False),
+                matcher.y.shape[0],
+                VERIFY_MISFIT,
+            )
+        pieces = global_search(matcher, nodes, params, allow_new=options.learn, explained=explained)
         new = [p for p in pieces if p.primitive == NEW]
         if not new:
             return pieces
         first = new[0]
+        learned += 1
         learn(first)
         if progress:
             progress(0.5)
     return global_search(matcher, nodes, params, allow_new=False)
+
+
+def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:
+    """Per sample: whether the library piece covering it fits with misfit below ``misfit``.
+
+    Sample ``i`` belongs to the piece with ``start <= i < end`` (the last sample to the
+    last piece).
+    """
+    out = np.zeros(n, dtype=bool)
+    for p in library_only:
+        out[p.start : p.end] = p.misfit < misfit
+    if library_only:
+        out[-1] = library_only[-1].misfit < misfit
+    return out
 
 
 def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
