@@ -111,11 +111,14 @@ def global_search(
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
     best[0, 0] = 0.0
-    back: list[list[tuple[int, int, Piece] | None]] = [[None, None] for _ in range(k)]
+    # how the best value of each (node, state) was reached: from node, state, edge index
+    back = np.full((k, 2, 3), -1, dtype=np.int64)
     n_dof = matcher.y.shape[1]
     # Every piece's scores are independent of the programme: compute them in one pass.
     edges = [_edges(nodes, i, params) for i in range(k - 1)]
-    matcher.match_many([(int(nodes[i]), nodes[js]) for i, js in enumerate(edges) if js.shape[0]])
+    todo = [i for i, js in enumerate(edges) if js.shape[0]]
+    found = matcher.match_many([(int(nodes[i]), nodes[edges[i]]) for i in todo])
+    matches = dict(zip(todo, found, strict=True))
     # unexplained samples before each sample
     loose = None
     if explained is not None:
@@ -126,50 +129,32 @@ def global_search(
         js = edges[i]
         if js.shape[0] == 0:
             continue
-        pm = matcher.match(int(nodes[i]), nodes[js])
+        pm = matches[i]
         m, sc = pm.best()
         dur = (nodes[js] - nodes[i]) * params.dt
         lib_val = dur * sc - params.penalty
+        from_state = int(np.argmax(best[i]))
+        # each end is reached once from this node, so the updates are independent
+        lib_total = best[i, from_state] + lib_val
+        up = np.nonzero(lib_total > best[js, 0])[0]
+        best[js[up], 0] = lib_total[up]
+        back[js[up], 0] = np.column_stack(
+            [np.full(up.shape[0], i), np.full(up.shape[0], from_state), up]
+        )
         if allow_new:
             # same noise level as the best primitive, misfit at the threshold
             fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
             new_val = dur * (sc - fit + params.threshold) - params.new_penalty
             if loose is not None:
                 new_val[loose[nodes[js]] == loose[nodes[i]]] = -np.inf
-        else:
-            new_val = np.full(js.shape[0], -np.inf)
-        from_state = int(np.argmax(best[i]))
-        after_new = best[i, 1] - params.new_after_new
-        new_from = 0 if best[i, 0] >= after_new else 1
-        new_prev = max(best[i, 0], after_new)
-        for e, j in enumerate(js):
-            lib_total = best[i, from_state] + lib_val[e]
-            if lib_total > best[j, 0]:
-                best[j, 0] = lib_total
-                back[j][0] = (
-                    i,
-                    from_state,
-                    Piece(
-                        int(nodes[i]),
-                        int(nodes[j]),
-                        int(m[e]),
-                        float(sc[e]),
-                        float(pm.tau[m[e], e]),
-                        pm.best_theta[e],
-                        float(pm.misfit[m[e], e]),
-                        float(pm.phase0[m[e], e]),
-                    ),
-                )
-            new_total = new_prev + new_val[e]
-            if allow_new and new_total > best[j, 1]:
-                best[j, 1] = new_total
-                back[j][1] = (
-                    i,
-                    new_from,
-                    Piece(
-                        int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0, np.zeros((n_dof, 3))
-                    ),
-                )
+            after_new = best[i, 1] - params.new_after_new
+            new_from = 0 if best[i, 0] >= after_new else 1
+            new_total = max(best[i, 0], after_new) + new_val
+            up = np.nonzero(new_total > best[js, 1])[0]
+            best[js[up], 1] = new_total[up]
+            back[js[up], 1] = np.column_stack(
+                [np.full(up.shape[0], i), np.full(up.shape[0], new_from), up]
+            )
     last = k - 1
     if not np.any(np.isfinite(best[last])):
         reachable = np.nonzero(np.any(np.isfinite(best), axis=1))[0]
@@ -177,10 +162,26 @@ def global_search(
     pieces: list[Piece] = []
     j, state = last, int(np.argmax(best[last]))
     while j > 0:
-        entry = back[j][state]
-        if entry is None:
+        i, prev_state, e = (int(v) for v in back[j, state])
+        if i < 0:
             break
-        i, prev_state, piece = entry
+        pm = matches[i]
+        m, sc = pm.best()
+        if state == 0:
+            piece = Piece(
+                int(nodes[i]),
+                int(nodes[j]),
+                int(m[e]),
+                float(sc[e]),
+                float(pm.tau[m[e], e]),
+                pm.best_theta[e],
+                float(pm.misfit[m[e], e]),
+                float(pm.phase0[m[e], e]),
+            )
+        else:
+            piece = Piece(
+                int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0, np.zeros((n_dof, 3))
+            )
         pieces.append(piece)
         j, state = i, prev_state
     pieces.reverse()
