@@ -282,6 +282,8 @@ class LibraryMatcher:
                 p_from=int(pos[0]),
             )
             order.extend(todo)
+            if pos[-1] - pos[0] == pos.shape[0] - 1:  # consecutive: views, not copies
+                pos = slice(int(pos[0]), int(pos[-1]) + 1)
             for slot, f in zip(parts, fits, strict=True):
                 row = f.row[pos]
                 slot.append(
@@ -346,6 +348,17 @@ class LibraryMatcher:
             for r_i in idxs:
                 (start, _), ends = keys[r_i]
                 n_e = ends.shape[0]
+                fresh = by_request.get(r_i)
+                if done == 0 and fresh is not None:
+                    # nothing cached before: the fits as they come
+                    score, tau, theta_all, misfit, phase0 = fresh
+                    m = np.argmax(score, axis=0)
+                    out = PieceMatches(
+                        start, ends, score, tau, theta_all[m, np.arange(n_e)], misfit, phase0
+                    )
+                    self._remember(keys[r_i][0], out)
+                    results[r_i] = out
+                    continue
                 score = np.full((n_p, n_e), -np.inf)
                 tau = np.zeros((n_p, n_e))
                 misfit = np.full((n_p, n_e), np.inf)
@@ -364,11 +377,15 @@ class LibraryMatcher:
                     won = np.nonzero(m >= done)[0]
                     theta[won] = fresh[2][m[won] - done, won]
                 out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
-                self._cache[keys[r_i][0]] = out
-                if np.all(np.diff(ends) > 0):
-                    self._by_start.setdefault(start, set()).add(keys[r_i][0])
+                self._remember(keys[r_i][0], out)
                 results[r_i] = out
         return [r for r in results if r is not None]
+
+    def _remember(self, key: tuple[int, tuple[int, ...]], matches: PieceMatches) -> None:
+        self._cache[key] = matches
+        ends = matches.ends
+        if ends.shape[0] < 2 or bool(np.all(ends[1:] > ends[:-1])):
+            self._by_start.setdefault(matches.start, set()).add(key)
 
     def _subset(self, start: int, ends: NDArray[np.int64], n_p: int) -> PieceMatches | None:
         """Cached matches from ``start`` cut down to ``ends``, if some hold them all.
