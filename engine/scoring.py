@@ -263,13 +263,13 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             theta,
             misfit,
         )
-    fits = []
-    for i, inv in enumerate(inverse):
-        th = theta[i][:, inv]
-        th[p_from:, :, :, 0] += origins[i]
-        th[p_from:, :, :, 1] += origins[i]
-        fits.append(StackFits(score[i][:, inv], row[i][:, inv], th, misfit[i][:, inv]))
-    return fits
+    # back to absolute positions: the goal and start of every fit shift by the origin
+    theta[:, p_from:, :, :, 0] += origins[:, None, None, :]
+    theta[:, p_from:, :, :, 1] += origins[:, None, None, :]
+    return [
+        StackFits(score[i][:, inv], row[i][:, inv], theta[i][:, inv], misfit[i][:, inv])
+        for i, inv in enumerate(inverse)
+    ]
 
 
 def fit_piece_ends(
