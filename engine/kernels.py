@@ -150,8 +150,11 @@ def score_pieces(
     ``ridge = 1e-9 trace(Sxx) I``; the residual is ``Syy + q - (Sxy + b) . theta`` with
     ``Syy = sum_k (y_k - F_k)^2``. The data-independent sums (``Sxx``, ``sum X F``,
     ``sum F^2``) come from tables; ``sum X y`` is assembled from the primitive-independent
-    ``shared`` sums and one running sum of ``force * y`` per row. Starts are the inner
-    loop, so each row of ``force`` is read from memory once for all of them.
+    ``shared`` sums and one running sum of ``force * y`` per row. Rows are the outer
+    loop and primitives the next, so a row's window of ``shared`` is read from memory
+    once for every primitive; starts are the inner loop of the running sums, so each
+    row of ``force`` is read once for all of them. Where a normal matrix was refused a
+    factor, the entry holds the matrix and the system is solved by pivoted elimination.
 
     Parameters
     ----------
@@ -174,10 +177,12 @@ def score_pieces(
     shared : ndarray, shape (n_base, width, n_starts, n_dof, 3)
         From :func:`shared_sums`: sample ``k`` of base row ``t`` at ``k - kfirst[t]``.
     kfirst : ndarray of int, shape (n_base,)
+        First length index kept in ``shared`` per base row.
     force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
     factors : ndarray, shape (n_prim, total, n_dof, 12)
-        From :func:`factor_tables`: the factor, ``sum X F`` and ``sum F^2`` of each entry,
-        side by side so that one entry is a few adjacent cache lines.
+        From :func:`engine.table_kernels.factor_tables`: the factor (or the matrix), ``sum
+        X F`` and ``sum F^2`` of each entry, side by side so that one entry is a few
+        adjacent cache lines.
     az_bz : ndarray, shape (n_prim,)
     scaled, dg, noise, anchored, anchor : ndarray, shape (n_prim, n_dof)
     consts : ndarray, shape (4,)
