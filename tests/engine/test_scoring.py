@@ -346,6 +346,11 @@ def test_matches_extended_by_added_primitives_equal_fresh_matches(drawing_librar
     got = grown.match(3, ends)
     want = matcher(drawing_library).match(3, ends)
     assert got.score.shape[0] == len(drawing_library) > before.score.shape[0]
+    # learned primitives beyond the few kept built were rebuilt for this request
+    from engine.matching import LEARNED_STACKS_KEPT
+
+    built = [i for i in grown._learned if grown._stacks[i] is not None]
+    assert len(grown._learned) > LEARNED_STACKS_KEPT == len(built)
     for name in ("score", "tau", "misfit", "phase0"):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
     np.testing.assert_allclose(got.best_theta, want.best_theta, rtol=1e-12, atol=1e-12)
