@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from engine import scoring
+from engine.matching import LEARNED_STACKS_KEPT, LibraryMatcher, cached_entry
 from engine.primitive import Primitive
 from engine.reproduction import rollout
 from engine.response import response_bank
@@ -284,8 +287,6 @@ def test_constant_offset_leaves_the_score_unchanged(mixed_primitive, bank, noisy
 def test_matcher_answers_a_subset_of_cached_ends_as_a_fresh_matcher_would(
     drawing_library, noisy_piece
 ):
-    from engine.matching import LibraryMatcher
-
     y = np.vstack([noisy_piece, noisy_piece[1:] - noisy_piece[0] + noisy_piece[-1]])
 
     def matcher():
@@ -310,10 +311,6 @@ def test_matcher_answers_a_subset_of_cached_ends_as_a_fresh_matcher_would(
 
 
 def test_bank_cache_reuses_equal_primitives_and_never_an_edited_one(mixed_primitive, taus):
-    from dataclasses import replace
-
-    from engine.matching import cached_entry
-
     phase0 = np.zeros_like(taus)
     first = cached_entry(mixed_primitive, taus, 120, drawing.DT, phase0)
     copy = replace(mixed_primitive, weights=mixed_primitive.weights.copy())
@@ -327,8 +324,6 @@ def test_bank_cache_reuses_equal_primitives_and_never_an_edited_one(mixed_primit
 
 
 def test_matches_extended_by_added_primitives_equal_fresh_matches(drawing_library, noisy_piece):
-    from engine.matching import LibraryMatcher
-
     y = np.vstack([noisy_piece, noisy_piece[1:] - noisy_piece[0] + noisy_piece[-1]])
 
     def matcher(prims):
@@ -347,8 +342,6 @@ def test_matches_extended_by_added_primitives_equal_fresh_matches(drawing_librar
     want = matcher(drawing_library).match(3, ends)
     assert got.score.shape[0] == len(drawing_library) > before.score.shape[0]
     # learned primitives beyond the few kept built were rebuilt for this request
-    from engine.matching import LEARNED_STACKS_KEPT
-
     built = [i for i in grown._learned if grown._stacks[i] is not None]
     assert len(grown._learned) > LEARNED_STACKS_KEPT == len(built)
     for name in ("score", "tau", "misfit", "phase0"):
