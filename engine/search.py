@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.matching import LibraryMatcher
+from engine.matching import LibraryMatcher, PieceMatches
 
 FloatArray = NDArray[np.float64]
 
@@ -166,22 +166,11 @@ def global_search(
         if i < 0:
             break
         pm = matches[i]
-        m, sc = pm.best()
         if state == 0:
-            piece = Piece(
-                int(nodes[i]),
-                int(nodes[j]),
-                int(m[e]),
-                float(sc[e]),
-                float(pm.tau[m[e], e]),
-                pm.best_theta[e],
-                float(pm.misfit[m[e], e]),
-                float(pm.phase0[m[e], e]),
-            )
+            piece = _best_piece(pm, e)
         else:
-            piece = Piece(
-                int(nodes[i]), int(nodes[j]), NEW, float(sc[e]), 0.0, np.zeros((n_dof, 3))
-            )
+            sc = float(pm.best()[1][e])
+            piece = Piece(int(nodes[i]), int(nodes[j]), NEW, sc, 0.0, np.zeros((n_dof, 3)))
         pieces.append(piece)
         j, state = i, prev_state
     pieces.reverse()
@@ -201,21 +190,28 @@ def greedy_step(
         The best-ranked piece whatever its score.
     """
     pm = matcher.match(start, ends)
-    m, sc = pm.best()
+    _, sc = pm.best()
     dur = (ends - start) * params.dt
     k = int(np.argmax(dur * (sc - params.baseline)))
-    piece = Piece(
-        start,
-        int(ends[k]),
-        int(m[k]),
-        float(sc[k]),
-        float(pm.tau[m[k], k]),
-        pm.best_theta[k],
-        float(pm.misfit[m[k], k]),
-        float(pm.phase0[m[k], k]),
-    )
-    fit = -0.5 * float(pm.misfit[m[k], k])
+    piece = _best_piece(pm, k)
+    fit = -0.5 * piece.misfit
     return (piece if fit >= params.threshold else None), piece
+
+
+def _best_piece(pm: PieceMatches, e: int) -> Piece:
+    """The piece from ``pm.start`` to its ``e``-th end, as its best primitive fits it."""
+    m, sc = pm.best()
+    p = int(m[e])
+    return Piece(
+        int(pm.start),
+        int(pm.ends[e]),
+        p,
+        float(sc[e]),
+        float(pm.tau[p, e]),
+        pm.best_theta[e],
+        float(pm.misfit[p, e]),
+        float(pm.phase0[p, e]),
+    )
 
 
 def refine_cuts(matcher: LibraryMatcher, pieces: list[Piece], params: SearchParams) -> list[Piece]:
