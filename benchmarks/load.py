@@ -32,10 +32,8 @@ import contextlib
 import ipaddress
 import json
 import os
-import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from collections import Counter, defaultdict
@@ -47,6 +45,8 @@ from typing import Any, NamedTuple
 from urllib.parse import urlsplit
 
 import httpx
+
+from service.local_server import free_port, serve_command, stop, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "fixtures" / "samples"
@@ -338,12 +338,6 @@ def print_report(report: dict[str, Any], failures: list[str]) -> None:
     print("FAIL: " + "; ".join(failures) if failures else "OK: every job exactly once, finished")
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 def require_loopback(url: str) -> None:
     """Refuse any target that is not on this machine's loopback."""
     host = urlsplit(url).hostname or ""
@@ -361,39 +355,21 @@ def require_loopback(url: str) -> None:
 def local_server(workers: int, api_key: str | None) -> Iterator[str]:
     """`dmpseg serve` on a free loopback port with a fresh temporary database."""
     with tempfile.TemporaryDirectory(prefix="dmpseg-load-") as directory:
-        port = _free_port()
+        port = free_port()
         env = {**os.environ, "PYTHONPATH": str(ROOT), "DMPSEG_SEED_LIBRARIES": "true"}
         env["DMPSEG_API_KEYS"] = api_key or ""
-        command = [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1"]
-        command += ["--port", str(port), "--db", str(Path(directory) / "db.sqlite3")]
-        command += ["--workers", str(workers), "--log-level", "warning"]
+        command = serve_command(port, Path(directory) / "db.sqlite3", workers)
         with (Path(directory) / "server.log").open("wb") as log:
             process = subprocess.Popen(command, cwd=ROOT, env=env, stderr=log)
             base = f"http://127.0.0.1:{port}"
             try:
-                _wait_healthy(base, process)
+                try:
+                    wait_healthy(base, process, timeout=SERVER_START_TIMEOUT_S, poll=0.5)
+                except (RuntimeError, TimeoutError) as exc:
+                    raise SystemExit(str(exc)) from exc
                 yield base
             finally:
-                process.terminate()
-                try:
-                    process.wait(timeout=30)
-                except subprocess.TimeoutExpired:
-                    process.kill()
-                    process.wait()
-
-
-def _wait_healthy(base: str, process: subprocess.Popen) -> None:
-    deadline = time.monotonic() + SERVER_START_TIMEOUT_S
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise SystemExit(f"dmpseg serve exited with {process.returncode}")
-        try:
-            if httpx.get(f"{base}/health", timeout=1.0).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.5)
-    raise SystemExit("dmpseg serve did not become healthy")
+                stop(process, timeout=30)
 
 
 def main(argv: list[str] | None = None) -> int:

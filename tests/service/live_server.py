@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import os
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,8 +16,9 @@ from pathlib import Path
 import httpx
 import numpy as np
 
+from service.local_server import free_port, serve_command, stop, wait_healthy
 from tests.service.conftest import build_mcap, build_sequence_csv
-from tests.service.test_e2e_server import ROOT, _free_port, _wait_healthy
+from tests.service.test_e2e_server import ROOT
 
 KEY = "upload-test-key"
 SECRET = "callback-test-secret"
@@ -37,7 +37,7 @@ def running_server_process(
     directory: Path, *, workers: int = 2, **env: str
 ) -> Iterator[tuple[str, subprocess.Popen]]:
     """Like :func:`running_server`, also yielding the process (to watch its memory)."""
-    port = _free_port()
+    port = free_port()
     environment = {
         **os.environ,
         "DMPSEG_API_KEYS": KEY,
@@ -46,24 +46,15 @@ def running_server_process(
         "PYTHONPATH": str(ROOT),
         **env,
     }
-    command = [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1"]
-    command += ["--port", str(port), "--db", str(directory / "db.sqlite3")]
-    command += ["--workers", str(workers)]
+    command = serve_command(port, directory / "db.sqlite3", workers)
     with (directory / "server.log").open("wb") as log:
-        process = subprocess.Popen(
-            [*command, "--log-level", "warning"], cwd=ROOT, env=environment, stderr=log
-        )
+        process = subprocess.Popen(command, cwd=ROOT, env=environment, stderr=log)
         base = f"http://127.0.0.1:{port}"
         try:
-            _wait_healthy(base, process)
+            wait_healthy(base, process)
             yield base, process
         finally:
-            process.terminate()
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
+            stop(process)
 
 
 def http_client(base: str) -> httpx.Client:

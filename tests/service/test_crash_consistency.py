@@ -17,7 +17,6 @@ import os
 import signal
 import sqlite3
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -26,9 +25,10 @@ from pathlib import Path
 import httpx
 import pytest
 
+from service.local_server import free_port, serve_command, wait_healthy
 from tests.service.conftest import build_sequence_csv, engine_ready
 from tests.service.live_server import KEY, http_client, import_drawing_library, wait_job
-from tests.service.test_e2e_server import ROOT, _free_port, _wait_healthy
+from tests.service.test_e2e_server import ROOT
 
 pytestmark = pytest.mark.skipif(not engine_ready(), reason="engine API not there yet")
 
@@ -39,22 +39,21 @@ MAX_WRITES = 300
 @contextlib.contextmanager
 def killable_server(db: Path, log: Path) -> Iterator[tuple[str, subprocess.Popen]]:
     """`dmpseg serve` on ``db`` in a new session; the caller may SIGKILL its group."""
-    port = _free_port()
+    port = free_port()
     environment = {
         **os.environ,
         "DMPSEG_API_KEYS": KEY,
         "DMPSEG_SEED_LIBRARIES": "false",
         "PYTHONPATH": str(ROOT),
     }
-    command = [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1"]
-    command += ["--port", str(port), "--db", str(db), "--workers", "2", "--log-level", "warning"]
+    command = serve_command(port, db, 2)
     with log.open("ab") as log_file:
         process = subprocess.Popen(
             command, cwd=ROOT, env=environment, stderr=log_file, start_new_session=True
         )
         try:
             base = f"http://127.0.0.1:{port}"
-            _wait_healthy(base, process)
+            wait_healthy(base, process)
             yield base, process
         finally:
             _kill_group(process)

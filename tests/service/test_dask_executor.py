@@ -16,9 +16,9 @@ import pytest
 
 from service.dask_executor import DaskExecutor, _distributed
 from service.executor import ExecutorUnavailableError, JobTimeoutError, WorkerCrashedError
+from service.local_server import free_port
 from service.progress import ProgressHub, ProgressReporter
 from service.settings import Settings
-from tests.service.test_e2e_server import _free_port
 from tests.service.test_pool import _pid_of, always_crash, pid, sleep_and_mark, square
 
 pytestmark = pytest.mark.anyio
@@ -111,7 +111,7 @@ async def test_task_past_its_time_limit_is_cancelled(
 
 def test_unreachable_scheduler_is_executor_unavailable() -> None:
     """Nothing listening at the address: ExecutorUnavailableError naming it."""
-    address = f"tcp://127.0.0.1:{_free_port()}"
+    address = f"tcp://127.0.0.1:{free_port()}"
     with pytest.raises(ExecutorUnavailableError, match="cannot reach the Dask scheduler"):
         DaskExecutor(address, connect_timeout=1.0)
 

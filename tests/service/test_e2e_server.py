@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -14,28 +12,10 @@ import httpx
 import numpy as np
 import pytest
 
+from service.local_server import free_port, serve_command, stop, wait_healthy
+
 ROOT = Path(__file__).resolve().parents[2]
 KEY = "e2e-secret-key"
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-def _wait_healthy(base: str, process: subprocess.Popen, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise RuntimeError(f"dmpseg serve exited with {process.returncode}")
-        try:
-            if httpx.get(f"{base}/health", timeout=1.0).status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        time.sleep(0.2)
-    raise TimeoutError("dmpseg serve did not become healthy")
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +23,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A running `dmpseg serve` with an API key, a 1 MiB upload cap and two workers."""
     directory = tmp_path_factory.mktemp("e2e")
     db, log_path = directory / "dmpseg.sqlite3", directory / "server.log"
-    port = _free_port()
+    port = free_port()
     env = {
         **os.environ,
         "DMPSEG_API_KEYS": KEY,
@@ -53,38 +33,18 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     }
     log_file = log_path.open("wb")
     process = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "service.cli",
-            "serve",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--db",
-            str(db),
-            "--workers",
-            "2",
-            "--log-level",
-            "warning",
-        ],
+        serve_command(port, db, 2),
         cwd=ROOT,
         env=env,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
+        stderr=log_file,
     )
     base = f"http://127.0.0.1:{port}"
     try:
-        _wait_healthy(base, process)
+        wait_healthy(base, process)
         yield base
     finally:
-        process.terminate()
-        try:
-            process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        stop(process)
         log_file.close()
     assert KEY not in log_path.read_text()
 

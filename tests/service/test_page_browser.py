@@ -11,7 +11,6 @@ import json
 import os
 import shutil
 import subprocess
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -19,7 +18,8 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.service.test_e2e_server import ROOT, _free_port, _wait_healthy
+from service.local_server import free_port, serve_command, stop, wait_healthy
+from tests.service.test_e2e_server import ROOT
 from tests.service.test_plots import png_size
 
 KEY = "page-secret-key"
@@ -49,13 +49,11 @@ def _chromium() -> str:
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """`dmpseg serve` on a free loopback port, fresh DB, seeded libraries, an API key."""
     directory = tmp_path_factory.mktemp("page")
-    port = _free_port()
+    port = free_port()
     env = {**os.environ, "DMPSEG_API_KEYS": KEY, "PYTHONPATH": str(ROOT)}
     env.pop("DMPSEG_SEED_LIBRARIES", None)
-    command = [sys.executable, "-m", "service.cli", "serve", "--host", "127.0.0.1"]
-    command += ["--port", str(port), "--db", str(directory / "db.sqlite3"), "--workers", "2"]
     process = subprocess.Popen(
-        [*command, "--log-level", "warning"],
+        serve_command(port, directory / "db.sqlite3", 2),
         cwd=ROOT,
         env=env,
         stdout=subprocess.DEVNULL,
@@ -63,15 +61,10 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     )
     base = f"http://127.0.0.1:{port}"
     try:
-        _wait_healthy(base, process, timeout=120.0)
+        wait_healthy(base, process, timeout=120.0)
         yield base
     finally:
-        process.terminate()
-        try:
-            process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        stop(process)
 
 
 @pytest.fixture(scope="module")
