@@ -180,7 +180,6 @@ class BankStack:
         self.kfirst = np.full(self.step.shape[0], np.iinfo(np.int64).max, dtype=np.int64)
         np.minimum.at(self.kfirst, self.base[count > 0], self.lo[count > 0])
         self.kfirst = np.minimum(self.kfirst, self.klim)
-        self.width = max(1, int(np.max(self.klim - self.kfirst, initial=0)))
         self.n_dof = entry.force.shape[1]
         self._parts: dict[str, list[np.ndarray]] = {name: [] for name in self._FIELDS}
         # stacked arrays already in _parts (their first element), by field

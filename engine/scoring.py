@@ -121,9 +121,20 @@ def model_constants() -> FloatArray:
 SHARED_BUDGET = 24 * 2**20
 
 
+def shared_window(stack: BankStack, n_max: int) -> tuple[NDArray[np.int64], NDArray[np.int64], int]:
+    """Lengths of the shared sums kept for pieces of up to ``n_max`` samples.
+
+    Returns ``klim`` and ``kfirst`` per base row (sums ``kfirst .. klim - 1`` are kept)
+    and the width of the kept window.
+    """
+    klim = np.minimum(stack.klim, n_max)
+    kfirst = np.minimum(stack.kfirst, klim)
+    return klim, kfirst, max(1, int(np.max(klim - kfirst, initial=0)))
+
+
 def start_batch(stack: BankStack, n_max: int) -> int:
     """Starts per kernel call for pieces of up to ``n_max`` samples."""
-    per_start = stack.step.shape[0] * min(n_max, stack.width) * stack.n_dof * 3 * 8
+    per_start = stack.step.shape[0] * shared_window(stack, n_max)[2] * stack.n_dof * 3 * 8
     return int(min(32, max(4, SHARED_BUDGET // max(per_start, 1))))
 
 
@@ -219,9 +230,7 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
     for i, u in enumerate(uniq):
         if u.shape[0]:
             ext[i, : u.shape[0]] = extent[u - 1, i]
-    klim = np.minimum(stack.klim, n_max)
-    kfirst = np.minimum(stack.kfirst, klim)
-    kept = max(1, int(np.max(klim - kfirst, initial=0)))
+    klim, kfirst, kept = shared_window(stack, n_max)
     shared = shared_sums(stack.step, stack.hom_p, stack.hom_v, yt, klim, kfirst, kept)
     score = np.full((n_s, n_prim, width), -np.inf)
     row = np.zeros((n_s, n_prim, width), dtype=np.int64)
