@@ -8,15 +8,17 @@ Objective of the global search
 ------------------------------
 Dynamic programming over the nodes maximises, over all partitions of the recording::
 
-    sum over pieces of   duration_s * score - PENALTY
+    sum over pieces of   duration_s * score - PENALTY - cut cost at its end
 
 ``duration_s * score`` is the piece's log-likelihood per DOF in units of 1 / 100 Hz
 samples ... made independent of the sample rate by measuring length in seconds; the
 penalty per piece stops over-segmentation (every extra piece buys a fresh ``tau``,
-goal and start). A piece may also be *new*: it is then worth what its best primitive
-would be worth if that primitive's misfit (reduced chi-square) sat exactly at the
-novelty threshold, minus ``NEW_PENALTY``; so a piece is new when no primitive explains
-it within the noise the primitive showed in training. New pieces are learned one at a
+goal and start); the cut cost (:mod:`engine.cut_prior`) makes cuts where the recording
+moves at full speed unlikely when its movements pause between each other. A piece may
+also be *new*: it is then worth what its best primitive would be worth if that
+primitive's misfit (reduced chi-square) sat exactly at the novelty threshold, minus
+``NEW_PENALTY``; so a piece is new when no primitive explains it within the noise the
+primitive showed in training. New pieces are learned one at a
 time and the search is repeated (see :mod:`engine.segmentation`); a piece wholly inside
 samples that the library explains well may not be new (``explained``).
 
@@ -96,6 +98,7 @@ def global_search(
     *,
     allow_new: bool,
     explained: NDArray[np.bool_] | None = None,
+    cut_cost: FloatArray | None = None,
 ) -> list[Piece]:
     """Best partition of the recording by dynamic programming over ``nodes``.
 
@@ -106,7 +109,9 @@ def global_search(
     each with a smaller extent and so a tighter noise model, than whole.
 
     ``explained`` (one flag per sample) marks samples the library explains well; a piece
-    whose samples ``start .. end - 1`` are all marked may not be new.
+    whose samples ``start .. end - 1`` are all marked may not be new. ``cut_cost`` (one
+    per node, score-seconds) is charged to every piece that ends at that node
+    (:mod:`engine.cut_prior`).
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
@@ -119,6 +124,7 @@ def global_search(
     todo = [i for i, js in enumerate(edges) if js.shape[0]]
     found = matcher.match_many([(int(nodes[i]), nodes[edges[i]]) for i in todo])
     matches = dict(zip(todo, found, strict=True))
+    ends_cost = np.zeros(k) if cut_cost is None else np.asarray(cut_cost, dtype=float)
     # unexplained samples before each sample
     loose = None
     if explained is not None:
@@ -132,7 +138,7 @@ def global_search(
         pm = matches[i]
         m, sc = pm.best()
         dur = (nodes[js] - nodes[i]) * params.dt
-        lib_val = dur * sc - params.penalty
+        lib_val = dur * sc - params.penalty - ends_cost[js]
         from_state = int(np.argmax(best[i]))
         # each end is reached once from this node, so the updates are independent
         lib_total = best[i, from_state] + lib_val
@@ -144,7 +150,7 @@ def global_search(
         if allow_new:
             # same noise level as the best primitive, misfit at the threshold
             fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
-            new_val = dur * (sc - fit + params.threshold) - params.new_penalty
+            new_val = dur * (sc - fit + params.threshold) - params.new_penalty - ends_cost[js]
             if loose is not None:
                 new_val[loose[nodes[js]] == loose[nodes[i]]] = -np.inf
             after_new = best[i, 1] - params.new_after_new

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from engine.candidates import local_minima, smoothed_velocity, velocity_profile
 from engine.completion import learn_primitive, piece_evidence
+from engine.cut_prior import cut_costs
 from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
 from engine.matching import PHASE_OFFSETS, LibraryMatcher
@@ -208,16 +209,20 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         # piece, cut where the model evidence is largest (Step 3 of the paper).
         end = _evidence_end(matcher, nodes, 0, params, options)
         learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
+    mean_duration = float(np.mean([p.duration for p in matcher.primitives]))
+    costs = cut_costs(matcher.velocity, nodes, params.dt, mean_duration)
     learned = 0
     while learned <= MAX_LEARNED:
         explained = None
         if options.learn and VERIFY_MISFIT is not None:
             explained = _explained(
-                global_search(matcher, nodes, params, allow_new=False),
+                global_search(matcher, nodes, params, allow_new=False, cut_cost=costs),
                 matcher.y.shape[0],
                 VERIFY_MISFIT,
             )
-        pieces = global_search(matcher, nodes, params, allow_new=options.learn, explained=explained)
+        pieces = global_search(
+            matcher, nodes, params, allow_new=options.learn, explained=explained, cut_cost=costs
+        )
         new = [p for p in pieces if p.primitive == NEW]
         if not new:
             return pieces
@@ -226,7 +231,7 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         learn(first)
         if progress:
             progress(0.5)
-    return global_search(matcher, nodes, params, allow_new=False)
+    return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs)
 
 
 def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:

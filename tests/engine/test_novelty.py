@@ -65,13 +65,13 @@ def test_explained_marks_the_samples_of_well_fitting_pieces():
 
 
 def test_library_movements_teach_nothing(drawing_library, held_out_instances):
-    """Table 2 seed 0, paper sequence 2, complete library, learning on: nothing is learned.
+    """Table 2 seed 0, co-articulated sequence 10, complete library, learning on.
 
-    Without the check the search took the end of squiggle-long and most of
-    semicircle-lt for one new piece (library pieces of misfit <= 0.38 cover it) and
-    learned it.
+    Nothing is learned and every segment carries its primitive. Without the check the
+    search took the blend of semicircle-dn and squiggle-v (library pieces of misfit
+    below 0.5 cover it) for one new piece and learned it.
     """
-    seq = _table2_sequence(held_out_instances, 2)
+    seq = _table2_sequence(held_out_instances, 10, "coarticulated")
     r = segment(seq.positions, DT, drawing_library, SegmentOptions(learn=True))
     assert r.learned == ()
     assert [s.primitive_name for s in r.segments] == list(seq.labels)
@@ -80,9 +80,10 @@ def test_library_movements_teach_nothing(drawing_library, held_out_instances):
 def test_check_can_be_turned_off(drawing_library, held_out_instances, monkeypatch):
     """With ``VERIFY_MISFIT = None`` the spurious primitive of the case above comes back."""
     monkeypatch.setattr(segmentation, "VERIFY_MISFIT", None)
-    seq = _table2_sequence(held_out_instances, 2)
+    seq = _table2_sequence(held_out_instances, 10, "coarticulated")
     r = segment(seq.positions, DT, drawing_library, SegmentOptions(learn=True))
     assert len(r.learned) == 1
+    assert len(r.segments) == len(seq.labels) - 1
 
 
 def test_missing_primitive_is_still_learned(drawing_library, held_out_instances):

@@ -1,0 +1,104 @@
+"""A prior on where a recording is cut, from its speed alone (global search only).
+
+A DMP starts and ends at rest, so when the movements of a recording pause between each
+other, a candidate point where the hand moves at full speed is an unlikely boundary,
+however well two library primitives happen to fit the pieces on either side of it. The
+global search therefore charges every cut::
+
+    cost = CUT_COST * weight * speed_ratio
+
+``speed_ratio`` is the speed at the node over the largest speed within ``WINDOW``
+seconds of it (0 at a full stop, 1 at a speed peak). ``CUT_COST`` is in the search's
+score-seconds: a cut at full speed costs as much as one extra segment
+(:data:`engine.search.PENALTY`).
+
+Not every recording pauses: co-articulated movements blend, and at their true boundary
+the speed may not dip at all. ``weight`` says how far speed is evidence here: the number
+of near-stops (``speed_ratio < PAUSE_RATIO``) per expected movement (the recording's
+duration over the library's mean primitive duration), at most 1. A recording that stops
+between its movements gets the full cost; one that never stops gets none.
+
+Measured on the benchmarks (seeds 0-2, global search; see the issue-6 notes): without
+this prior, mid-movement candidates split a missing primitive into a part a library
+primitive fits and a new part (the coffee task's B as E + new, LASA and the drawing
+shapes alike).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import maximum_filter1d
+
+FloatArray = NDArray[np.float64]
+
+#: Cost of a cut at full speed, in score-seconds.
+CUT_COST = 1.0
+#: Half-width of the window whose largest speed a node's speed is compared with, in s.
+WINDOW = 0.3
+#: A node whose speed ratio is below this counts as a stop.
+PAUSE_RATIO = 0.1
+
+
+def speed_ratio(
+    velocity: FloatArray, nodes: NDArray[np.int64], dt: float, window: float = WINDOW
+) -> FloatArray:
+    """Speed at each node over the largest speed within ``window`` seconds of it.
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (n_samples, n_dof)
+        Smoothed velocity of the recording (any unit per second).
+    nodes : ndarray of int, shape (n_nodes,)
+        Sample indices.
+    dt : float
+        Sample period in seconds.
+
+    Returns
+    -------
+    ndarray, shape (n_nodes,)
+        In [0, 1]; 0 where the window does not move at all.
+    """
+    speed = np.linalg.norm(np.asarray(velocity, dtype=float), axis=1)
+    half = max(1, int(round(window / dt)))
+    top = maximum_filter1d(speed, size=2 * half + 1, mode="nearest")[nodes]
+    at = speed[nodes]
+    return np.divide(at, top, out=np.zeros_like(at), where=top > 0)
+
+
+def pause_weight(ratio: FloatArray, expected_movements: float) -> float:
+    """How far speed is evidence of a cut: stops per expected movement, at most 1.
+
+    ``ratio`` are the speed ratios of the recording's inner nodes (not its ends).
+    """
+    stops = float(np.sum(np.asarray(ratio) < PAUSE_RATIO))
+    return min(1.0, stops / max(1.0, expected_movements))
+
+
+def cut_costs(
+    velocity: FloatArray,
+    nodes: NDArray[np.int64],
+    dt: float,
+    mean_duration: float,
+    *,
+    cost: float | None = None,
+) -> FloatArray:
+    """Cost of cutting the recording at each node, in score-seconds.
+
+    ``nodes`` start with the first sample and end with the last (neither is a cut: both
+    cost 0). ``mean_duration`` is the library's mean primitive duration in seconds;
+    ``cost`` defaults to :data:`CUT_COST` (read at call time; 0 turns the prior off).
+
+    Returns
+    -------
+    ndarray, shape (n_nodes,)
+    """
+    nodes = np.asarray(nodes, dtype=np.int64)
+    cost = CUT_COST if cost is None else cost
+    out = np.zeros(nodes.shape[0])
+    if cost == 0.0 or nodes.shape[0] < 3:
+        return out
+    ratio = speed_ratio(velocity, nodes, dt)
+    expected = (nodes[-1] - nodes[0]) * dt / mean_duration
+    out[1:-1] = cost * pause_weight(ratio[1:-1], expected) * ratio[1:-1]
+    return out

@@ -1,0 +1,124 @@
+"""The speed prior on cuts (engine.cut_prior) and what it changes in a segmentation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import engine
+from engine import cut_prior
+from engine.cut_prior import PAUSE_RATIO, cut_costs, pause_weight, speed_ratio
+from fixtures import kitchen
+
+DT = 0.01
+
+
+def _reaches(n_moves: int, pause: float) -> np.ndarray:
+    """Minimum-jerk reaches of 1 s along x, ``pause`` seconds of rest between them."""
+    s = np.linspace(0.0, 1.0, 101)
+    step = 10 * s**3 - 15 * s**4 + 6 * s**5
+    parts, at = [], 0.0
+    for _ in range(n_moves):
+        parts.append(at + step)
+        at += 1.0
+        parts.append(np.full(int(round(pause / DT)), at))
+    x = np.concatenate(parts)
+    return np.column_stack([x, np.zeros_like(x)])
+
+
+def _velocity(y: np.ndarray) -> np.ndarray:
+    return np.gradient(y, DT, axis=0)
+
+
+def test_ratio_is_zero_at_a_stop_and_one_at_a_speed_peak():
+    y = _reaches(2, 0.2)
+    nodes = np.array([100, 50])  # the first reach's end (a stop), its middle (the peak)
+    r = speed_ratio(_velocity(y), nodes, DT)
+    assert r[0] < 0.01
+    assert r[1] == pytest.approx(1.0)
+
+
+def test_ratio_does_not_depend_on_the_unit():
+    y = _reaches(3, 0.2)
+    nodes = np.arange(0, y.shape[0], 7)
+    r_m = speed_ratio(_velocity(y), nodes, DT)
+    r_mm = speed_ratio(_velocity(1000.0 * y), nodes, DT)
+    np.testing.assert_allclose(r_m, r_mm, rtol=1e-12)
+
+
+def test_a_recording_that_never_moves_has_ratio_zero():
+    y = np.zeros((200, 2))
+    assert np.all(speed_ratio(_velocity(y), np.array([0, 50, 199]), DT) == 0.0)
+
+
+def test_weight_is_stops_per_expected_movement_capped_at_one():
+    ratio = np.array([0.01, 0.5, 0.02, 0.9])  # two stops
+    assert pause_weight(ratio, 4.0) == pytest.approx(0.5)
+    assert pause_weight(ratio, 1.0) == 1.0
+    assert pause_weight(np.array([0.5, 0.9]), 3.0) == 0.0
+    assert pause_weight(np.array([PAUSE_RATIO]), 1.0) == 0.0  # strictly below counts
+
+
+def test_costs_are_zero_at_the_ends_and_grow_with_speed():
+    y = _reaches(3, 0.2)  # reaches at samples 0-100, 121-221, 242-342, rest between
+    nodes = np.array([0, 50, 110, 230, 292, y.shape[0] - 1])
+    # two stops among the inner nodes, two movements expected: full weight
+    c = cut_costs(_velocity(y), nodes, DT, mean_duration=(y.shape[0] - 1) * DT / 2)
+    assert c[0] == 0.0 and c[-1] == 0.0
+    assert c[1] > 0.9 * cut_prior.CUT_COST and c[4] > 0.9 * cut_prior.CUT_COST  # mid-reach
+    assert c[2] < 0.01 * cut_prior.CUT_COST  # at rest between reaches
+    # the same nodes where four movements are expected: half the weight
+    half = cut_costs(_velocity(y), nodes, DT, mean_duration=(y.shape[0] - 1) * DT / 4)
+    np.testing.assert_allclose(half, c / 2)
+
+
+def test_a_recording_without_stops_pays_nothing():
+    """Blended movements that never slow down: speed says nothing about the cuts."""
+    t = np.arange(0, 4.0, DT)
+    y = np.column_stack([t + 0.1 * np.sin(3 * t), 0.2 * np.cos(2 * t)])
+    nodes = np.array([0, 80, 160, 240, t.shape[0] - 1])
+    assert np.all(cut_costs(_velocity(y), nodes, DT, mean_duration=1.0) == 0.0)
+
+
+def test_cost_zero_turns_the_prior_off():
+    y = _reaches(3, 0.2)
+    nodes = np.array([0, 50, 100, y.shape[0] - 1])
+    assert np.all(cut_costs(_velocity(y), nodes, DT, 1.0, cost=0.0) == 0.0)
+
+
+@pytest.fixture(scope="module")
+def coffee():
+    demos, dt = kitchen.library_demonstrations(0)
+    library = [engine.train_primitive(v, dt, name=k) for k, v in demos.items()]
+    return [p for p in library if p.name != "B"], kitchen.coffee_sequence(0, "paper")
+
+
+def _labels_of_b(result, seq) -> list[str]:
+    b = seq.boundaries
+    out = []
+    for i, lab in enumerate(seq.labels):
+        if lab == "B":
+            ov = [max(0, min(b[i + 1], s.end) - max(b[i], s.start)) for s in result.segments]
+            out.append(result.segments[int(np.argmax(ov))].primitive_key)
+    return out
+
+
+def test_missing_primitive_is_learned_once_not_in_halves(coffee):
+    """Coffee task (seed 0, paper-style) without B: B is learned whole, once.
+
+    B's first half swings like E; without the prior the search cut B at its speed peak
+    into E and a new piece, and learned B as two halves.
+    """
+    library, seq = coffee
+    r = engine.segment(seq.positions, seq.dt, library, engine.SegmentOptions(learn=True))
+    assert len(r.learned) == 1
+    assert _labels_of_b(r, seq) == [r.learned[0].key] * 3
+    assert len(r.segments) == len(seq.labels)
+
+
+def test_without_the_prior_the_missing_primitive_is_split(coffee, monkeypatch):
+    monkeypatch.setattr(cut_prior, "CUT_COST", 0.0)
+    library, seq = coffee
+    r = engine.segment(seq.positions, seq.dt, library, engine.SegmentOptions(learn=True))
+    assert len(r.learned) == 2
+    assert len(r.segments) > len(seq.labels)
