@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from engine.candidates import local_minima, smoothed_velocity, velocity_profile
 from engine.completion import learn_primitive, piece_evidence
-from engine.cut_prior import cut_costs
+from engine.cut_prior import PAUSE_RATIO, cut_costs, speed_ratio
 from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
 from engine.matching import PHASE_OFFSETS, LibraryMatcher
@@ -174,7 +174,7 @@ def segment(
     # The greedy search ends pieces early by design (it takes the longest piece that
     # stays well explained), so its covers say nothing about an overlap: nodes as they are.
     cuts = (
-        overlap_cuts(pieces, dt)
+        overlap_cuts(pieces, dt, stopped=_stopped(matcher.velocity, pieces, dt))
         if options.search == "global"
         else [p.start for p in pieces] + [pieces[-1].end]
     )
@@ -298,7 +298,15 @@ def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
     return np.median(np.stack([p.noise for p in library]), axis=0)
 
 
-def overlap_cuts(pieces: Sequence[Piece], dt: float) -> list[int]:
+def _stopped(velocity: FloatArray, pieces: Sequence[Piece], dt: float) -> NDArray[np.bool_]:
+    """Whether the recording is at a stop where each piece but the last ends."""
+    ends = np.array([int(p.end) for p in pieces[:-1]], dtype=np.int64)
+    return speed_ratio(velocity, ends, dt) < PAUSE_RATIO
+
+
+def overlap_cuts(
+    pieces: Sequence[Piece], dt: float, *, stopped: NDArray[np.bool_] | None = None
+) -> list[int]:
     """Boundaries to report: the search's nodes, moved into co-articulation overlaps.
 
     When a piece starts at the very beginning of its movement (``phase0 = 0``) while the
@@ -307,7 +315,11 @@ def overlap_cuts(pieces: Sequence[Piece], dt: float) -> list[int]:
     movement's fitted end, ``(1 - cover) / tau`` later. The cut is reported at the
     middle of that overlap, which is where the fixtures (and a person marking the
     recording) put the boundary of co-articulated movements; with movements joined end
-    to end the cover is about 1 and the node stays.
+    to end the cover is about 1 and the node stays. Where the recording is at a stop
+    (``stopped[i]`` for the end of piece ``i``; see :mod:`engine.cut_prior`) the two
+    movements do not overlap and the node stays too: a learned primitive's completed
+    trajectory runs past the end of the piece it was learned from, so its cover there
+    is below 1 without any overlap.
 
     Returns
     -------
@@ -318,6 +330,8 @@ def overlap_cuts(pieces: Sequence[Piece], dt: float) -> list[int]:
     for i in range(len(pieces) - 1):
         prev, nxt = pieces[i], pieces[i + 1]
         if prev.tau <= 0 or nxt.tau <= 0 or nxt.phase0 != 0.0:
+            continue
+        if stopped is not None and stopped[i]:
             continue
         node = int(prev.end)
         cover = prev.phase0 + prev.tau * (node - prev.start) * dt

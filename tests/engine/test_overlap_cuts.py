@@ -41,6 +41,14 @@ def test_next_piece_already_under_way_keeps_the_node():
     assert overlap_cuts(pieces, DT) == [0, 80, 180]
 
 
+def test_a_stop_keeps_the_node():
+    """Where the recording stops the movements cannot overlap, whatever the cover says."""
+    pieces = [_piece(0, 80, 1.0), _piece(80, 160, 1.0), _piece(160, 260, 1.0)]
+    cuts = overlap_cuts(pieces, DT, stopped=np.array([True, False]))
+    assert cuts[1] == 80
+    assert cuts[2] == 160 + round(OVERLAP_SHARE * 20)
+
+
 def test_cut_never_passes_the_next_piece():
     """However long the previous movement's tail, the next segment keeps a sample."""
     pieces = [_piece(0, 20, 0.3), _piece(20, 30, 1.0)]
