@@ -1,4 +1,7 @@
-"""A prior on where a recording is cut, from its speed alone (global search only).
+"""Where a recording is cut, from its speed alone (global search only).
+
+Two uses: a prior on the search's cuts (:func:`cut_costs`) and the place a cut is
+reported (:func:`snap_to_dips`).
 
 A DMP starts and ends at rest, so when the movements of a recording pause between each
 other, a candidate point where the hand moves at full speed is an unlikely boundary,
@@ -38,6 +41,10 @@ CUT_COST = 1.0
 WINDOW = 0.3
 #: A node whose speed ratio is below this counts as a stop.
 PAUSE_RATIO = 0.1
+#: Reported cuts move to the slowest sample within this many seconds of their node ...
+DIP_RADIUS = 0.15
+#: ... if its speed ratio is below this (a dip; higher ratios: no dip, no move).
+DIP_RATIO = 0.2
 
 
 def speed_ratio(
@@ -101,4 +108,50 @@ def cut_costs(
     ratio = speed_ratio(velocity, nodes, dt)
     expected = (nodes[-1] - nodes[0]) * dt / mean_duration
     out[1:-1] = cost * pause_weight(ratio[1:-1], expected) * ratio[1:-1]
+    return out
+
+
+def snap_to_dips(
+    cuts: list[int],
+    nodes: list[int],
+    velocity: FloatArray,
+    dt: float,
+    *,
+    radius: float | None = None,
+    dip: float | None = None,
+) -> list[int]:
+    """Move each inner cut to the speed minimum near its node, where the speed dips.
+
+    Two movements blended by adding their velocities slow down where one hands over to
+    the other; when they are alike that is the middle of their overlap, where the
+    boundary lies. So the cut reported for node ``nodes[i]`` becomes the slowest sample
+    within ``radius`` seconds of it (and strictly between the neighbouring cuts) if the
+    speed there is a dip (:func:`speed_ratio` below ``dip``). Where it is not, movements
+    blend without slowing and the cut stays.
+
+    Parameters
+    ----------
+    cuts : list of int, length n_pieces + 1
+        Reported boundaries (the first and last are the recording's ends and stay).
+    nodes : list of int, length n_pieces + 1
+        The search's nodes the cuts belong to.
+    velocity : ndarray, shape (n_samples, n_dof)
+
+    Returns
+    -------
+    list of int
+    """
+    radius = DIP_RADIUS if radius is None else radius
+    dip = DIP_RATIO if dip is None else dip
+    out = list(cuts)
+    speed = np.linalg.norm(np.asarray(velocity, dtype=float), axis=1)
+    r = int(round(radius / dt))
+    for i in range(1, len(out) - 1):
+        lo = max(out[i - 1] + 1, int(nodes[i]) - r)
+        hi = min(out[i + 1] - 1, int(nodes[i]) + r)
+        if hi < lo:
+            continue
+        m = lo + int(np.argmin(speed[lo : hi + 1]))
+        if speed_ratio(velocity, np.array([m]), dt)[0] < dip:
+            out[i] = m
     return out

@@ -74,13 +74,16 @@ def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> Floa
     """Regenerate a recognised segment at its fitted ``tau``, goal and start.
 
     The movement is rolled out from ``segment.fit_start`` (where the fitted start state
-    applies) and the samples from ``segment.start`` on are returned.
+    applies) and the samples from ``segment.start`` on are returned. A segment reported
+    to start before its fit (its cut moved back to a speed dip) holds the fitted start
+    position until the fit begins.
 
     Returns
     -------
     ndarray, shape (segment.end - segment.start, n_dof)
     """
     first = segment.start if segment.fit_start is None else segment.fit_start
+    lead = max(0, first - segment.start)
     n = segment.end - first
     p0 = np.asarray(segment.p0 if segment.p0 else segment.goal, dtype=float)
     v0 = np.asarray(segment.v0, dtype=float) if segment.v0 else None
@@ -94,4 +97,6 @@ def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> Floa
         start_velocity=v0,
         phase0=segment.phase0,
     )
+    if lead:
+        return np.vstack([np.repeat(path[:1], lead, axis=0), path])
     return path[segment.start - first :]

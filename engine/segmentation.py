@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from engine.candidates import local_minima, smoothed_velocity, velocity_profile
 from engine.completion import learn_primitive, piece_evidence
-from engine.cut_prior import PAUSE_RATIO, cut_costs, speed_ratio
+from engine.cut_prior import PAUSE_RATIO, cut_costs, snap_to_dips, speed_ratio
 from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
 from engine.matching import PHASE_OFFSETS, LibraryMatcher
@@ -173,11 +173,12 @@ def segment(
         pieces = refine_cuts(matcher, pieces, params)
     # The greedy search ends pieces early by design (it takes the longest piece that
     # stays well explained), so its covers say nothing about an overlap: nodes as they are.
-    cuts = (
-        overlap_cuts(pieces, dt, stopped=_stopped(matcher.velocity, pieces, dt))
-        if options.search == "global"
-        else [p.start for p in pieces] + [pieces[-1].end]
-    )
+    nodes_of = [int(p.start) for p in pieces] + [int(pieces[-1].end)]
+    if options.search == "global":
+        cuts = overlap_cuts(pieces, dt, stopped=_stopped(matcher.velocity, pieces, dt))
+        cuts = snap_to_dips(cuts, nodes_of, matcher.velocity, dt)
+    else:
+        cuts = nodes_of
     segs = []
     for i, p in enumerate(pieces):
         prim = matcher.primitives[p.primitive]

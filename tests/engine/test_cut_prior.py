@@ -7,7 +7,7 @@ import pytest
 
 import engine
 from engine import cut_prior
-from engine.cut_prior import PAUSE_RATIO, cut_costs, pause_weight, speed_ratio
+from engine.cut_prior import PAUSE_RATIO, cut_costs, pause_weight, snap_to_dips, speed_ratio
 from fixtures import kitchen
 
 DT = 0.01
@@ -122,3 +122,27 @@ def test_without_the_prior_the_missing_primitive_is_split(coffee, monkeypatch):
     r = engine.segment(seq.positions, seq.dt, library, engine.SegmentOptions(learn=True))
     assert len(r.learned) == 2
     assert len(r.segments) > len(seq.labels)
+
+
+def test_cut_moves_to_a_speed_dip_near_its_node():
+    y = _reaches(2, 0.0)  # two reaches end to end: the speed is 0 at sample 100
+    v = _velocity(y)
+    out = snap_to_dips([0, 108, y.shape[0] - 1], [0, 110, y.shape[0] - 1], v, DT)
+    assert abs(out[1] - 100) <= 1
+    assert out[0] == 0 and out[-1] == y.shape[0] - 1
+
+
+def test_cut_stays_where_the_speed_does_not_dip():
+    """Constant speed near the node: the slowest sample is no dip, the cut stays."""
+    t = np.arange(0, 3.0, DT)
+    y = np.column_stack([t, 0.05 * np.sin(2 * t)])
+    v = _velocity(y)
+    assert snap_to_dips([0, 150, 299], [0, 150, 299], v, DT) == [0, 150, 299]
+
+
+def test_cut_stays_out_of_reach_of_a_far_dip():
+    """A stop 0.5 s away from the node is beyond the radius: the cut does not jump."""
+    y = _reaches(2, 0.0)
+    v = _velocity(y)
+    out = snap_to_dips([0, 150, y.shape[0] - 1], [0, 150, y.shape[0] - 1], v, DT, radius=0.15)
+    assert out[1] != 100 and abs(out[1] - 150) <= 15

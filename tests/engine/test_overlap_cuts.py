@@ -63,12 +63,12 @@ def coarticulated_result(drawing_library, held_out_instances):
 
 
 def test_moved_cuts_keep_segments_contiguous(coarticulated_result):
-    """Segments still tile the recording after cuts move; some start after their fit."""
+    """Segments still tile the recording after cuts move (into an overlap or to a dip)."""
     seq, result = coarticulated_result
     segs = result.segments
     assert segs[0].start == 0 and segs[-1].end == seq.positions.shape[0]
     assert all(a.end == b.start for a, b in zip(segs[:-1], segs[1:], strict=True))
-    assert all(s.fit_start <= s.start < s.end for s in segs)
+    assert all(s.start < s.end and s.fit_start < s.end for s in segs)
 
 
 def test_segments_starting_after_their_fit_are_reproduced(drawing_library, coarticulated_result):
@@ -89,3 +89,16 @@ def test_segments_starting_after_their_fit_are_reproduced(drawing_library, coart
         aligned += rms
         naive += np.sqrt(np.mean((as_if - obs) ** 2))
     assert aligned < naive
+
+
+def test_segment_starting_before_its_fit_holds_the_start(drawing_library, coarticulated_result):
+    """A cut moved back before the node: the samples up to fit_start hold the start."""
+    seq, result = coarticulated_result
+    by_key = {p.key: p for p in drawing_library}
+    s = result.segments[2]
+    early = replace(s, start=s.fit_start - 5)
+    r = reproduce_segment(by_key[s.primitive_key], early, DT)
+    assert r.shape == (early.end - early.start, seq.positions.shape[1])
+    np.testing.assert_allclose(r[:5], np.repeat(r[5:6], 5, axis=0))
+    fitted = reproduce_segment(by_key[s.primitive_key], replace(s, start=s.fit_start), DT)
+    np.testing.assert_allclose(r[5:], fitted)
