@@ -19,7 +19,7 @@ also be *new*: it is then worth what its best primitive would be worth if that
 primitive's misfit (reduced chi-square) sat exactly at the novelty threshold, minus
 ``NEW_PENALTY``; so a piece is new when no primitive explains it within the noise the
 primitive showed in training. New pieces are learned one at a
-time and the search is repeated (see :mod:`engine.segmentation`); a piece wholly inside
+time and the search is repeated (see :mod:`engine.segmentation`); a piece mostly inside
 samples that the library explains well may not be new (``explained``).
 
 Greedy search
@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.matching import LibraryMatcher, PieceMatches
+from engine.scoring import piece_extent
 
 FloatArray = NDArray[np.float64]
 
@@ -50,6 +51,15 @@ NEW_PENALTY = 1.0
 #: Extra cost of a new piece that follows another new piece, in score-seconds.
 NEW_AFTER_NEW = 3.0
 BASELINE = 0.5
+#: A new piece's noise model uses an extent of at least this many length scales of the
+#: recording (``LibraryMatcher.scale``): the noise a primitive learned is relative to
+#: the extent of a movement, and without a floor a near-still stretch (a slow start)
+#: looked precise enough to be worth a new primitive of its own.
+NEW_MIN_EXTENT = 0.5
+#: A new piece may not have more than this share of its samples explained well by the
+#: library (``explained``): without the limit a new movement swallowed a well-fitted
+#: neighbour (one piece instead of two saves a penalty and a cut).
+EXPLAINED_SHARE = 0.75
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
 REFINE_RADIUS = 0.15
 
@@ -109,9 +119,9 @@ def global_search(
     each with a smaller extent and so a tighter noise model, than whole.
 
     ``explained`` (one flag per sample) marks samples the library explains well; a piece
-    whose samples ``start .. end - 1`` are all marked may not be new. ``cut_cost`` (one
-    per node, score-seconds) is charged to every piece that ends at that node
-    (:mod:`engine.cut_prior`).
+    with more than :data:`EXPLAINED_SHARE` of its samples ``start .. end - 1`` marked may
+    not be new. ``cut_cost`` (one per node, score-seconds) is charged to every piece
+    that ends at that node (:mod:`engine.cut_prior`).
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
@@ -150,9 +160,15 @@ def global_search(
         if allow_new:
             # same noise level as the best primitive, misfit at the threshold
             fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
-            new_val = dur * (sc - fit + params.threshold) - params.new_penalty - ends_cost[js]
+            level = sc - fit
+            a = int(nodes[i])
+            ext = piece_extent(matcher.y[a : int(nodes[js[-1]]) + 1])[nodes[js] - a]
+            level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
+            new_val = dur * (level + params.threshold) - params.new_penalty - ends_cost[js]
             if loose is not None:
-                new_val[loose[nodes[js]] == loose[nodes[i]]] = -np.inf
+                n_all = nodes[js] - a
+                n_explained = n_all - (loose[nodes[js]] - loose[a])
+                new_val[n_explained > EXPLAINED_SHARE * n_all] = -np.inf
             after_new = best[i, 1] - params.new_after_new
             new_from = 0 if best[i, 0] >= after_new else 1
             new_total = max(best[i, 0], after_new) + new_val

@@ -96,3 +96,42 @@ def test_missing_primitive_is_still_learned(drawing_library, held_out_instances)
     i = seq.labels.index("squiggle-long")
     ov = [max(0, min(b[i + 1], s.end) - max(b[i], s.start)) for s in r.segments]
     assert r.segments[int(np.argmax(ov))].learned
+
+
+def test_new_piece_mostly_on_explained_samples_is_refused(drawing_library, held_out_instances):
+    """More than EXPLAINED_SHARE of a new piece explained: refused; less: allowed."""
+    from engine.search import EXPLAINED_SHARE
+
+    seq = _table2_sequence(held_out_instances, 2)
+    lib = [p for p in drawing_library if p.name != "squiggle-long"]
+    matcher, nodes, params = _matcher_and_nodes(seq, lib)
+    new = [p for p in global_search(matcher, nodes, params, allow_new=True) if p.primitive == NEW]
+    a, b = new[0].start, new[0].end
+    n = seq.positions.shape[0]
+
+    def with_share(share: float):
+        explained = np.zeros(n, dtype=bool)
+        explained[a : a + int(np.ceil(share * (b - a)))] = True
+        pieces = global_search(matcher, nodes, params, allow_new=True, explained=explained)
+        return [(p.start, p.end) for p in pieces if p.primitive == NEW]
+
+    assert (a, b) not in with_share(min(1.0, EXPLAINED_SHARE + 0.1))
+    assert (a, b) in with_share(EXPLAINED_SHARE - 0.25)
+
+
+def test_a_slow_start_is_not_a_new_movement(monkeypatch):
+    """Coffee task (seed 0, co-articulated) without B: the recording's slow first 0.3 s
+    stay part of A. Scored with its own tiny extent (no NEW_MIN_EXTENT floor), that
+    stretch looked precise enough to be learned as a primitive of its own."""
+    import engine
+    from engine import search
+    from fixtures import kitchen
+
+    demos, dt = kitchen.library_demonstrations(0)
+    library = [engine.train_primitive(v, dt, name=k) for k, v in demos.items() if k != "B"]
+    seq = kitchen.coffee_sequence(0, "coarticulated")
+    r = segment(seq.positions, dt, library, SegmentOptions(learn=True))
+    assert r.segments[0].primitive_name == "A" and not r.segments[0].learned
+    monkeypatch.setattr(search, "NEW_MIN_EXTENT", 1e-9)
+    r = segment(seq.positions, dt, library, SegmentOptions(learn=True))
+    assert r.segments[0].learned and r.segments[0].end < 0.5 / dt
