@@ -66,11 +66,22 @@ def speed_ratio(
     ndarray, shape (n_nodes,)
         In [0, 1]; 0 where the window does not move at all.
     """
+    speed, top = _speed_and_peak(velocity, dt, window)
+    return _ratio(speed, top, np.asarray(nodes, dtype=np.int64))
+
+
+def _speed_and_peak(
+    velocity: FloatArray, dt: float, window: float
+) -> tuple[FloatArray, FloatArray]:
+    """Speed per sample and the largest speed within ``window`` seconds of each sample."""
     speed = np.linalg.norm(np.asarray(velocity, dtype=float), axis=1)
     half = max(1, int(round(window / dt)))
-    top = maximum_filter1d(speed, size=2 * half + 1, mode="nearest")[nodes]
-    at = speed[nodes]
-    return np.divide(at, top, out=np.zeros_like(at), where=top > 0)
+    return speed, maximum_filter1d(speed, size=2 * half + 1, mode="nearest")
+
+
+def _ratio(speed: FloatArray, top: FloatArray, idx: NDArray[np.int64]) -> FloatArray:
+    at, peak = speed[idx], top[idx]
+    return np.divide(at, peak, out=np.zeros_like(at), where=peak > 0)
 
 
 def pause_weight(ratio: FloatArray, expected_movements: float) -> float:
@@ -144,7 +155,7 @@ def snap_to_dips(
     radius = DIP_RADIUS if radius is None else radius
     dip = DIP_RATIO if dip is None else dip
     out = list(cuts)
-    speed = np.linalg.norm(np.asarray(velocity, dtype=float), axis=1)
+    speed, top = _speed_and_peak(velocity, dt, WINDOW)
     r = int(round(radius / dt))
     for i in range(1, len(out) - 1):
         lo = max(out[i - 1] + 1, int(nodes[i]) - r)
@@ -152,6 +163,6 @@ def snap_to_dips(
         if hi < lo:
             continue
         m = lo + int(np.argmin(speed[lo : hi + 1]))
-        if speed_ratio(velocity, np.array([m]), dt)[0] < dip:
+        if _ratio(speed, top, np.array([m]))[0] < dip:
             out[i] = m
     return out

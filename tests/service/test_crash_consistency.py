@@ -73,8 +73,10 @@ def _primitive_document(http: httpx.Client) -> dict:
     return {"name": "copy", "parameters": exported["parameters"]}
 
 
-def _write_libraries(base: str, document: dict, stop: threading.Event) -> None:
-    """Create libraries and import a primitive into each until the server dies."""
+def _write_libraries(base: str, document: dict, stop: threading.Event, written: list[int]) -> None:
+    """Create libraries and import a primitive into each until the server dies.
+
+    ``written`` gets one entry per library created and filled."""
     with http_client(base) as http:
         for i in range(MAX_WRITES):
             if stop.is_set():
@@ -84,6 +86,15 @@ def _write_libraries(base: str, document: dict, stop: threading.Event) -> None:
                 http.post(f"/libraries/lib-{i}/primitives", json=document)
             except httpx.TransportError:
                 return
+            written.append(i)
+
+
+def _wait_for_writes(written: list[int], n: int, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while len(written) < n:
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"fewer than {n} library writes")
+        time.sleep(0.01)
 
 
 def _wait_for_running(http: httpx.Client, timeout: float = 60.0) -> None:
@@ -141,8 +152,10 @@ def test_sigkill_mid_writes_keeps_the_file_whole_and_reruns_the_jobs(tmp_path: P
         assert http.post("/libraries", json={"name": "learn", "dof": 2}).status_code == 201
         document = _primitive_document(http)
         jobs = []
-        # Long recordings (24 segments each) and more jobs than workers, so that some job
-        # is still queued or running when the kill comes, however fast the engine is.
+        # Long recordings (48 segments each) and five times as many jobs as workers, and
+        # the kill as soon as a few library writes have landed (not after a fixed time),
+        # so that some job is still queued or running when it comes, however fast the
+        # engine is.
         for seed, library, learn in (
             (5, "learn", "true"),
             (6, "draw", "false"),
@@ -150,8 +163,12 @@ def test_sigkill_mid_writes_keeps_the_file_whole_and_reruns_the_jobs(tmp_path: P
             (8, "draw", "false"),
             (9, "learn", "true"),
             (10, "draw", "false"),
+            (11, "draw", "true"),
+            (12, "learn", "true"),
+            (13, "draw", "false"),
+            (14, "draw", "true"),
         ):
-            recording = build_sequence_csv(("line", "squiggle-h") * 12, seed)
+            recording = build_sequence_csv(("line", "squiggle-h") * 24, seed)
             response = http.post(
                 "/segmentations",
                 data={"library": library, "learn": learn},
@@ -160,10 +177,11 @@ def test_sigkill_mid_writes_keeps_the_file_whole_and_reruns_the_jobs(tmp_path: P
             assert response.status_code == 202, response.text
             jobs.append(response.json()["id"])
         stop = threading.Event()
-        writer = threading.Thread(target=_write_libraries, args=(base, document, stop))
+        written: list[int] = []
+        writer = threading.Thread(target=_write_libraries, args=(base, document, stop, written))
         writer.start()
         _wait_for_running(http)
-        time.sleep(0.5)
+        _wait_for_writes(written, 3)
         _kill_group(process)
         stop.set()
         writer.join(timeout=30)
