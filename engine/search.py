@@ -18,9 +18,10 @@ moves at full speed unlikely when its movements pause between each other. A piec
 also be *new*: it is then worth what its best primitive would be worth if that
 primitive's misfit (reduced chi-square) sat exactly at the novelty threshold, minus
 ``NEW_PENALTY``; so a piece is new when no primitive explains it within the noise the
-primitive showed in training. New pieces are learned one at a
-time and the search is repeated (see :mod:`engine.segmentation`); a piece mostly inside
-samples that the library explains well may not be new (``explained``).
+primitive showed in training (that noise scales with the piece's extent, taken as at
+least ``NEW_MIN_EXTENT`` length scales of the recording). New pieces are learned one at
+a time and the search is repeated (see :mod:`engine.segmentation`); a piece mostly
+inside samples that the library explains well may not be new (``explained``).
 
 Greedy search
 -------------
