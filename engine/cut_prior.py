@@ -84,12 +84,22 @@ def _ratio(speed: FloatArray, top: FloatArray, idx: NDArray[np.int64]) -> FloatA
     return np.divide(at, peak, out=np.zeros_like(at), where=peak > 0)
 
 
+def is_stop(ratio: FloatArray) -> NDArray[np.bool_]:
+    """Whether each speed ratio (:func:`speed_ratio`) is a stop (below ``PAUSE_RATIO``)."""
+    return np.asarray(ratio) < PAUSE_RATIO
+
+
+def stopped_at(velocity: FloatArray, samples: NDArray[np.int64], dt: float) -> NDArray[np.bool_]:
+    """Whether the recording is at a stop at each of ``samples``."""
+    return is_stop(speed_ratio(velocity, samples, dt))
+
+
 def pause_weight(ratio: FloatArray, expected_movements: float) -> float:
     """How far speed is evidence of a cut: stops per expected movement, at most 1.
 
     ``ratio`` are the speed ratios of the recording's inner nodes (not its ends).
     """
-    stops = float(np.sum(np.asarray(ratio) < PAUSE_RATIO))
+    stops = float(np.sum(is_stop(ratio)))
     return min(1.0, stops / max(1.0, expected_movements))
 
 

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from engine.candidates import local_minima, smoothed_velocity, velocity_profile
 from engine.completion import learn_primitive, piece_evidence
-from engine.cut_prior import PAUSE_RATIO, cut_costs, snap_to_dips, speed_ratio
+from engine.cut_prior import cut_costs, snap_to_dips, stopped_at
 from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
 from engine.matching import PHASE_OFFSETS, LibraryMatcher
@@ -175,7 +175,8 @@ def segment(
     # stays well explained), so its covers say nothing about an overlap: nodes as they are.
     nodes_of = [int(p.start) for p in pieces] + [int(pieces[-1].end)]
     if options.search == "global":
-        cuts = overlap_cuts(pieces, dt, stopped=_stopped(matcher.velocity, pieces, dt))
+        inner = np.array(nodes_of[1:-1], dtype=np.int64)
+        cuts = overlap_cuts(pieces, dt, stopped=stopped_at(matcher.velocity, inner, dt))
         cuts = snap_to_dips(cuts, nodes_of, matcher.velocity, dt)
     else:
         cuts = nodes_of
@@ -297,12 +298,6 @@ def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
     if not library:
         return None
     return np.median(np.stack([p.noise for p in library]), axis=0)
-
-
-def _stopped(velocity: FloatArray, pieces: Sequence[Piece], dt: float) -> NDArray[np.bool_]:
-    """Whether the recording is at a stop where each piece but the last ends."""
-    ends = np.array([int(p.end) for p in pieces[:-1]], dtype=np.int64)
-    return speed_ratio(velocity, ends, dt) < PAUSE_RATIO
 
 
 def overlap_cuts(
