@@ -1,19 +1,19 @@
 """DTW template matching as the speed benchmark times it (:mod:`benchmarks.speed`).
 
 The sequential search of the baseline (:func:`engine.dtw.dtw_segment`) reduced to its
-inner loop, so any DTW distance (ours or dtaidistance's C one) can be timed on exactly
-the (start, end, template) pairs the baseline visits.
+inner loop (:func:`engine.dtw.best_match`, the same function), so any DTW distance
+(ours or dtaidistance's C one) can be timed on exactly the (start, end, template) pairs
+the baseline visits.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 import engine
-from engine.dtw import normalise
+from engine.dtw import best_match
 
 
 def nodes_of(y: np.ndarray, dt: float) -> np.ndarray:
@@ -51,17 +51,7 @@ def sequential_match(
     distance: Callable[[np.ndarray, np.ndarray], float],
 ) -> list[tuple[int, int]]:
     """The baseline's inner loop with ``distance``: the best (end, template) per start."""
-    chosen = []
-    for start, ends in pairs:
-        best = (math.inf, -1, -1)
-        for e in ends:
-            piece = np.ascontiguousarray(normalise(y[start : e + 1]))
-            for m, tpl in enumerate(templates):
-                d = distance(piece, tpl)
-                if d < best[0]:
-                    best = (d, int(e), m)
-        chosen.append(best[1:])
-    return chosen
+    return [best_match(y, start, ends, templates, distance)[1:] for start, ends in pairs]
 
 
 def dtaidistance_backend() -> tuple[Callable[[np.ndarray, np.ndarray], float] | None, str]:

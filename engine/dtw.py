@@ -16,6 +16,7 @@ quantity; ``benchmarks.speed`` times it beside this baseline.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,6 +105,33 @@ def _normalised_dtw(a: FloatArray, b: FloatArray) -> float:  # pragma: no cover 
     return prev[m] / prev_steps[m]
 
 
+def best_match(
+    y: FloatArray,
+    start: int,
+    ends: NDArray[np.int64],
+    templates: Sequence[FloatArray],
+    distance: Callable[[FloatArray, FloatArray], float] | None = None,
+) -> tuple[float, int, int]:
+    """The piece ``y[start : e + 1]`` (``e`` in ``ends``) and template closest by DTW.
+
+    ``templates`` are normalised (:func:`normalise`) and C-contiguous; ``distance``
+    defaults to the compiled normalised warping distance (the benchmark passes others).
+
+    Returns
+    -------
+    (distance, end, template index); ``(inf, -1, -1)`` when ``ends`` is empty.
+    """
+    distance = _normalised_dtw if distance is None else distance
+    best = (np.inf, -1, -1)
+    for e in ends:
+        piece = np.ascontiguousarray(normalise(y[start : e + 1]))
+        for m, tpl in enumerate(templates):
+            d = distance(piece, tpl)
+            if d < best[0]:
+                best = (d, int(e), m)
+    return best
+
+
 def dtw_segment(
     y: FloatArray,
     dt: float,
@@ -121,13 +149,7 @@ def dtw_segment(
         ends = nodes[(span >= min_len - 1) & (span <= max_len - 1)]
         if ends.shape[0] == 0:
             break
-        best = (np.inf, -1, -1)
-        for e in ends:
-            piece = np.ascontiguousarray(normalise(y[start : e + 1]))
-            for m, tpl in enumerate(templates):
-                d = _normalised_dtw(piece, tpl)
-                if d < best[0]:
-                    best = (d, int(e), m)
+        best = best_match(y, start, ends, templates)
         pieces.append(DTWPiece(start, best[1], best[2], -best[0]))
         start = best[1]
     return pieces
