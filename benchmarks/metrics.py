@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from engine.result import Segment
+from engine.segmentation.result import Segment
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ Sections:
     of :mod:`benchmarks.table2` (seed 0, 10 drawing primitives) and on the 3D coffee
     sequences of :mod:`fixtures.kitchen` (60 Hz, 7 primitives): samples per second =
     samples / seconds over all sequences. *Steady* keeps the engine's cache of response
-    banks (:func:`engine.matching.cached_entry`) warm, as a service worker with a fixed
+    banks (:func:`engine.matching.matcher.cached_entry`) warm, as a service worker with a fixed
     library sees it; *cold* clears it before every sequence.
 ``dtw``
     On the same 2D sequences and candidate nodes: (a) DMP global search, (b) our DTW
@@ -58,11 +58,11 @@ from pathlib import Path
 import numpy as np
 
 import engine
-import engine.matching
+import engine.matching.matcher
 from benchmarks.speed_dtw import dtaidistance_backend, dtw_pairs, nodes_of, sequential_match
 from benchmarks.speed_memory import MEMORY_DT, kitchen_library
 from benchmarks.table2 import build_sequences
-from engine.dtw import normalise
+from engine.segmentation.dtw import normalise
 from fixtures import drawing, kitchen
 
 TARGETS = {
@@ -113,7 +113,7 @@ def time_sequences(
         total = 0.0
         for y in recordings:
             if cold:
-                engine.matching._entries.clear()
+                engine.matching.matcher._entries.clear()
             total += _time(lambda y=y: _segment(y, dt, library, **options))
         totals.append(total)
     samples = int(sum(y.shape[0] for y in recordings))
@@ -319,7 +319,7 @@ def run_scaling(args, seqs, report) -> None:
     cold = [_per_recording(full[:k], recs, dt, args, cold=True) for k in LIBRARY_SIZES]
     out["library"] = _scaling_table(
         f"library size ({len(recs)} recordings; the bank cache holds "
-        f"{engine.matching.ENTRY_CACHE_SIZE} primitives, so larger libraries run cold)",
+        f"{engine.matching.matcher.ENTRY_CACHE_SIZE} primitives, so larger libraries run cold)",
         "primitives",
         LIBRARY_SIZES,
         {"steady": steady, "cold": cold},

@@ -1,7 +1,7 @@
 """DTW template matching as the speed benchmark times it (:mod:`benchmarks.speed`).
 
-The sequential search of the baseline (:func:`engine.dtw.dtw_segment`) reduced to its
-inner loop (:func:`engine.dtw.best_match`, the same function), so any DTW distance
+The sequential search of the baseline (:func:`engine.segmentation.dtw.dtw_segment`) reduced to its
+inner loop (:func:`engine.segmentation.dtw.best_match`, the same function), so any DTW distance
 (ours or dtaidistance's C one) can be timed on exactly the (start, end, template) pairs
 the baseline visits.
 """
@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 import engine
-from engine.dtw import best_match
+from engine.segmentation.dtw import best_match
 
 
 def nodes_of(y: np.ndarray, dt: float) -> np.ndarray:

@@ -7,29 +7,41 @@ chosen by a greedy (the paper's) or global search, and pieces that match nothing
 new primitives.
 """
 
-from engine.candidates import candidate_points, cut_profile
-from engine.completion import complete_trajectory, learn_primitive, piece_evidence
-from engine.dtw import dtw_distance
-from engine.em import EMResult, em_fit, learn_noise
 from engine.errors import (
     EngineError,
     InvalidPrimitiveError,
     InvalidTrajectoryError,
     LibraryMismatchError,
 )
-from engine.evidence import log_evidence
-from engine.kalman import (
+from engine.primitives import (
+    Primitive,
+    complete_trajectory,
+    learn_primitive,
+    log_evidence,
+    piece_evidence,
+    rollout,
+    train_primitive,
+)
+from engine.segmentation import (
+    Segment,
+    SegmentationResult,
+    SegmentOptions,
+    candidate_points,
+    cut_profile,
+    dtw_distance,
+    reproduce_segment,
+    segment,
+)
+from engine.stochastic import (
+    EMResult,
     FilterResult,
     LinearGaussianModel,
     SmootherResult,
+    em_fit,
     kalman_filter,
+    learn_noise,
     rts_smoother,
 )
-from engine.primitive import Primitive
-from engine.reproduction import reproduce_segment, rollout
-from engine.result import Segment, SegmentationResult, SegmentOptions
-from engine.segmentation import segment
-from engine.training import train_primitive
 from engine.warmup import warm_up
 
 __all__ = [

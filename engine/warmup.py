@@ -1,8 +1,8 @@
 """Compile the engine's numba kernels ahead of the first segmentation.
 
-The kernels in :mod:`engine.kernels` and :mod:`engine.table_kernels` (and the DTW
-baseline's distance in :mod:`engine.dtw`, the candidate minima in
-:mod:`engine.candidates`) are compiled on first use (about 4 s) and cached on disk;
+The kernels in :mod:`engine.matching.kernels` and :mod:`engine.matching.table_kernels` (and the DTW
+baseline's distance in :mod:`engine.segmentation.dtw`, the candidate minima in
+:mod:`engine.segmentation.candidates`) are compiled on first use (about 4 s) and cached on disk;
 :func:`warm_up` triggers that on a tiny synthetic primitive, so a container image or a
 worker process can pay it before the first job arrives.
 """
@@ -13,11 +13,11 @@ import time
 
 import numpy as np
 
-from engine.candidates import local_minima
-from engine.dtw import dtw_distance
-from engine.primitive import Primitive
-from engine.response import response_bank
-from engine.scoring import fit_piece_ends, tau_grid
+from engine.matching.response import response_bank
+from engine.matching.scoring import fit_piece_ends, tau_grid
+from engine.primitives.primitive import Primitive
+from engine.segmentation.candidates import local_minima
+from engine.segmentation.dtw import dtw_distance
 
 
 def warm_up() -> float:

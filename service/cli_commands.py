@@ -205,7 +205,7 @@ def _export(args: argparse.Namespace, store: Store, reader: dict, settings: Sett
 
 
 def _import(args: argparse.Namespace, store: Store, reader: dict, settings: Settings) -> int:
-    from engine.primitive import Primitive
+    from engine.primitives.primitive import Primitive
 
     document = json.loads(args.file.read_text())
     if not isinstance(document, dict) or document.get("format") != EXPORT_FORMAT:

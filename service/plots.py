@@ -212,7 +212,7 @@ def primitive_figure(parameters: Mapping[str, Any], *, title: str = "") -> Primi
     training demonstrations are not stored, so they cannot be drawn.
     """
     import engine
-    from engine.primitive import Primitive
+    from engine.primitives.primitive import Primitive
 
     primitive = Primitive.from_dict(dict(parameters))
     dt = float(primitive.template_dt)

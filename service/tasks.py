@@ -148,7 +148,7 @@ def segment_recording(
     primitives : list of dict
         ``{"key": str(id), "parameters": Primitive.to_dict()}`` per library primitive.
     options : dict
-        Fields of :class:`engine.result.SegmentOptions`.
+        Fields of :class:`engine.segmentation.result.SegmentOptions`.
 
     Returns ``segments`` (with engine keys), ``learned`` (``[{"key", "parameters"}]``),
     ``n_samples``, ``sample_rate`` and ``warnings``.
@@ -156,8 +156,8 @@ def segment_recording(
 
     def work() -> Outcome:
         import engine
-        from engine.primitive import Primitive
-        from engine.result import SegmentOptions
+        from engine.primitives.primitive import Primitive
+        from engine.segmentation.result import SegmentOptions
         from service.ingest import read_trajectory
 
         segment_options = SegmentOptions(**options)

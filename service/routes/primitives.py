@@ -150,7 +150,7 @@ async def create_primitive(
 
 
 async def _import(request: Request, library: LibraryRecord, store: StoreDep) -> PrimitiveRecord:
-    from engine.primitive import Primitive
+    from engine.primitives.primitive import Primitive
 
     try:
         body = PrimitiveImport.model_validate_json(await request.body())
@@ -250,7 +250,7 @@ def rollout_primitive(
 ) -> RolloutResponse:
     """The movement the primitive generates from ``start`` to ``goal`` in ``duration`` s."""
     import engine
-    from engine.primitive import Primitive
+    from engine.primitives.primitive import Primitive
 
     record = store.primitives.get(library.name, id)
     primitive = Primitive.from_dict(record.parameters, key=str(record.id))

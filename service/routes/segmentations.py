@@ -12,7 +12,7 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile, status
 
-from engine.result import SegmentOptions
+from engine.segmentation.result import SegmentOptions
 from service import results
 from service.callbacks import check_callback_url
 from service.deps import Offset, PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep

@@ -40,7 +40,7 @@ class LibraryRecord:
 
 @dataclass(frozen=True)
 class PrimitiveRecord:
-    """A stored primitive; ``parameters`` is :meth:`engine.primitive.Primitive.to_dict`."""
+    """A stored primitive; ``parameters`` is :meth:`engine.Primitive.to_dict`."""
 
     id: int
     library_id: int

@@ -3,11 +3,12 @@
 Training the ten drawing primitives and segmenting a sequence take seconds, so both are
 done once per session; tests must not mutate what these fixtures return.
 
-Import engine names from their modules (``engine.training``, ``engine.segmentation``),
-not from ``engine``: with ``tests/engine/__init__.py`` and no ``tests/__init__.py``,
-pytest's default import mode imports this directory as the package ``engine``, which
-shadows the real package's ``__init__`` (its submodules still resolve through the
-editable install). ``test_exported_members.py`` checks the real package in a subprocess.
+Import engine names from their modules (``engine.primitives.training``,
+``engine.segmentation.pipeline``), not from ``engine``: with ``tests/engine/__init__.py``
+and no ``tests/__init__.py``, pytest's default import mode imports this directory as the
+package ``engine``, which shadows the real package's ``__init__`` (its submodules still
+resolve through the editable install). ``test_exported_members.py`` checks the real
+package in a subprocess.
 """
 
 from __future__ import annotations
@@ -17,10 +18,10 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from engine.primitive import Primitive
-from engine.result import SegmentationResult
-from engine.segmentation import segment
-from engine.training import train_primitive
+from engine.primitives.primitive import Primitive
+from engine.primitives.training import train_primitive
+from engine.segmentation.pipeline import segment
+from engine.segmentation.result import SegmentationResult
 from fixtures import drawing
 from fixtures.sequences import LabelledSequence, make_sequence
 

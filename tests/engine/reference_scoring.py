@@ -1,7 +1,7 @@
-"""The numpy formulation of :func:`engine.scoring.fit_piece_ends`: the test oracle.
+"""The numpy formulation of :func:`engine.matching.scoring.fit_piece_ends`: the test oracle.
 
 This is the engine's scoring as it was before the loop moved into the compiled kernel
-(:mod:`engine.kernels`): every (tau, end) pair by cumulative sums over whole arrays and
+(:mod:`engine.matching.kernels`): every (tau, end) pair by cumulative sums over whole arrays and
 one batched ``numpy.linalg.solve``. It is slow and memory-hungry but plainly correct.
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.response import ResponseBank
-from engine.scoring import (
+from engine.matching.response import ResponseBank
+from engine.matching.scoring import (
     FLOOR_RATIO,
     GOAL_PRIOR,
     NOISE_FLOOR,

@@ -1,11 +1,12 @@
-"""Candidate cut points: local minima of h(t) = v^2 + v'^2 (engine.candidates)."""
+"""Candidate cut points: local minima of h(t) = v^2 + v'^2 (engine.segmentation.candidates)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from engine.candidates import candidate_points, cut_profile, local_minima, smoothed_velocity
+from engine.kinematics import smoothed_velocity
+from engine.segmentation.candidates import candidate_points, cut_profile, local_minima
 
 DT = 0.01
 

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine.candidates import smoothed_velocity
-from engine.completion import (
+from engine.kinematics import smoothed_velocity
+from engine.primitives.completion import (
     COVERAGE,
     DEFAULT_NOISE,
     complete_trajectory,
     learn_primitive,
     piece_evidence,
 )
-from engine.reproduction import rollout
+from engine.primitives.rollout import rollout
 from fixtures import drawing
 
 DT = drawing.DT

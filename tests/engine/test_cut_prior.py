@@ -1,4 +1,4 @@
-"""The speed prior on cuts (engine.cut_prior) and what it changes in a segmentation."""
+"""The speed prior on cuts (engine.segmentation.cut_prior) and what it changes in a segmentation."""
 
 from __future__ import annotations
 
@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 import engine
-from engine import cut_prior
-from engine.cut_prior import PAUSE_RATIO, cut_costs, pause_weight, snap_to_dips, speed_ratio
+from engine.segmentation import cut_prior
+from engine.segmentation.cut_prior import (
+    PAUSE_RATIO,
+    cut_costs,
+    pause_weight,
+    snap_to_dips,
+    speed_ratio,
+)
 from fixtures import kitchen
 
 DT = 0.01

@@ -1,4 +1,7 @@
-"""DMP basis, weight fitting, ZOH rollout, time invariance and spatial scaling (engine.dmp)."""
+"""DMP basis, weight fitting, ZOH rollout, time invariance and spatial scaling.
+
+Of :mod:`engine.primitives.dmp`.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +10,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from engine import dmp
 from engine.errors import InvalidTrajectoryError
+from engine.primitives import dmp
 
 DT = 0.01
 

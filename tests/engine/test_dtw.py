@@ -1,7 +1,8 @@
-"""The DTW baseline's normalised warping distance (engine.dtw) against a naive loop.
+"""The DTW baseline's normalised warping distance (engine.segmentation.dtw) against a naive loop.
 
-``_naive_dtw`` is the oracle: the compiled double loop of :func:`engine.dtw.dtw_distance`
-must give the same accumulated cost and path length, tie-breaks included.
+``_naive_dtw`` is the oracle: the compiled double loop of
+:func:`engine.segmentation.dtw.dtw_distance` must give the same accumulated cost and path
+length, tie-breaks included.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from engine.dtw import dtw_distance, normalise
+from engine.segmentation.dtw import dtw_distance, normalise
 
 
 def _naive_dtw(a: np.ndarray, b: np.ndarray) -> float:
@@ -118,7 +119,7 @@ def test_warm_up_compiles_the_dtw_kernel():
     """engine.warm_up compiles the baseline's distance too (a DTW job pays no compile);
     checked in a fresh interpreter, where nothing else has called it yet."""
     code = (
-        "from engine.dtw import _normalised_dtw\n"
+        "from engine.segmentation.dtw import _normalised_dtw\n"
         "from engine.warmup import warm_up\n"
         "assert not _normalised_dtw.signatures\n"
         "warm_up()\n"

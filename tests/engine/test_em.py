@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import engine.em as em
-from engine.dmp import forcing
-from engine.em import em_fit, learn_noise
+import engine.stochastic.em as em
 from engine.errors import InvalidTrajectoryError
-from engine.lds import a2_matrix, b_vector, dmp_inputs, simulate
-from engine.primitive import Primitive
-from engine.training import train_primitive
+from engine.primitives.dmp import forcing
+from engine.primitives.primitive import Primitive
+from engine.primitives.training import train_primitive
+from engine.stochastic.em import em_fit, learn_noise
+from engine.stochastic.lds import a2_matrix, b_vector, dmp_inputs, simulate
 
 DT = 0.01
 

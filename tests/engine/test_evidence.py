@@ -1,4 +1,4 @@
-"""Bayesian linear-regression evidence with a Normal-Gamma prior (engine.evidence)."""
+"""Bayesian linear-regression evidence with a Normal-Gamma prior (engine.primitives.evidence)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from scipy import integrate
 from scipy.special import gammaln
 
-from engine.evidence import A0, ALPHA, B0, log_evidence
+from engine.primitives.evidence import A0, ALPHA, B0, log_evidence
 
 
 def _log_joint(w, beta, phi, t, alpha, a0, b0):

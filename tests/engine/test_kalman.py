@@ -7,7 +7,12 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from engine.errors import InvalidTrajectoryError
-from engine.kalman import LinearGaussianModel, kalman_filter, log_likelihood, rts_smoother
+from engine.stochastic.kalman import (
+    LinearGaussianModel,
+    kalman_filter,
+    log_likelihood,
+    rts_smoother,
+)
 
 
 def _random_model(rng: np.random.Generator, n: int = 2, m: int = 1) -> LinearGaussianModel:

@@ -1,13 +1,13 @@
-"""The compiled kernels (engine.kernels) agree with their numpy formulations."""
+"""The compiled kernels (engine.matching.kernels) agree with their numpy formulations."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from engine.matching import PHASE_OFFSETS
-from engine.response import response_bank
-from engine.scoring import fit_piece_ends, length_scale, tau_grid
+from engine.matching.matcher import PHASE_OFFSETS
+from engine.matching.response import response_bank
+from engine.matching.scoring import fit_piece_ends, length_scale, tau_grid
 from tests.engine.reference_scoring import reference_fit_piece_ends
 
 DT = 0.01
@@ -32,8 +32,8 @@ def _reference_responses(phis, gammas, f):
 
 def test_simulated_responses_equal_repeated_matrix_products():
     """The compiled recursion gives the numpy products' values to 1e-12."""
-    from engine.response import _transitions
-    from engine.table_kernels import simulate_responses
+    from engine.matching.response import _transitions
+    from engine.matching.table_kernels import simulate_responses
 
     taus = tau_grid(0.3, 3.0)[::7]
     phis, gammas = _transitions(tuple(taus.tolist()), DT, 25.0, 6.25)
@@ -88,8 +88,8 @@ def test_compiled_scoring_equals_the_numpy_formulation(offset_bank, paper_sequen
 
 def test_warm_up_compiles_the_kernels_and_returns_its_duration():
     """warm_up runs every kernel once (so a fresh worker does not pay it on a job)."""
-    from engine.kernels import score_pieces, shared_sums
-    from engine.table_kernels import bank_tables, factor_tables
+    from engine.matching.kernels import score_pieces, shared_sums
+    from engine.matching.table_kernels import bank_tables, factor_tables
     from engine.warmup import warm_up
 
     seconds = warm_up()
@@ -108,9 +108,9 @@ def test_entries_without_a_factor_are_eliminated_to_the_same_fit(
     ``factor_tables`` does for a nearly singular one): the pivoted elimination must give
     the fits the Cholesky path gives.
     """
-    from engine import scoring
-    from engine.bank_stack import BankStack, stack_entry
-    from engine.table_kernels import normal_matrix
+    from engine.matching import scoring
+    from engine.matching.bank_stack import BankStack, stack_entry
+    from engine.matching.table_kernels import normal_matrix
 
     prim, bank = offset_bank
     y = paper_sequence(1).positions[40:]

@@ -15,9 +15,12 @@ FORBIDDEN = ("fastapi", "starlette", "uvicorn", "httpx", "pydantic", "mcap")
 PROBE = """
 import json, sys
 import engine
-import engine.candidates, engine.completion, engine.dmp, engine.dtw, engine.evidence
-import engine.matching, engine.primitive, engine.reproduction, engine.response
-import engine.result, engine.scoring, engine.search, engine.segmentation, engine.training
+import engine.kinematics, engine.matching.matcher, engine.matching.response
+import engine.matching.scoring, engine.primitives.completion, engine.primitives.dmp
+import engine.primitives.evidence, engine.primitives.primitive, engine.primitives.rollout
+import engine.primitives.training, engine.segmentation.candidates, engine.segmentation.dtw
+import engine.segmentation.pipeline, engine.segmentation.replay, engine.segmentation.result
+import engine.segmentation.search
 print(json.dumps(sorted(sys.modules)))
 """
 
@@ -39,4 +42,4 @@ def test_importing_engine_does_not_import(loaded, package):
 
 def test_probe_really_imported_the_engine(loaded):
     """The subprocess saw the engine and numpy, so an empty module list cannot pass."""
-    assert "engine.segmentation" in loaded and "numpy" in loaded
+    assert "engine.segmentation.pipeline" in loaded and "numpy" in loaded

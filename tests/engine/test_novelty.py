@@ -1,15 +1,18 @@
-"""Learning only what the library cannot explain (engine.segmentation, engine.search)."""
+"""Learning only what the library cannot explain.
+
+(:mod:`engine.segmentation.pipeline`, :mod:`engine.segmentation.search`)
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from engine import segmentation
-from engine.matching import LibraryMatcher
-from engine.result import SegmentOptions
-from engine.scoring import length_scale
-from engine.search import NEW, Piece, SearchParams, global_search
-from engine.segmentation import segment
+from engine.matching.matcher import LibraryMatcher
+from engine.matching.scoring import length_scale
+from engine.segmentation import pipeline as segmentation
+from engine.segmentation.pipeline import segment
+from engine.segmentation.result import SegmentOptions
+from engine.segmentation.search import NEW, Piece, SearchParams, global_search
 from fixtures import drawing
 from fixtures.sequences import make_sequence
 
@@ -23,7 +26,7 @@ def _table2_sequence(held_out_instances, k: int, variant: str = "paper"):
 
 
 def _matcher_and_nodes(seq, library):
-    from engine.candidates import candidate_points
+    from engine.segmentation.candidates import candidate_points
 
     y = seq.positions
     matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
@@ -100,7 +103,7 @@ def test_missing_primitive_is_still_learned(drawing_library, held_out_instances)
 
 def test_new_piece_mostly_on_explained_samples_is_refused(drawing_library, held_out_instances):
     """More than EXPLAINED_SHARE of a new piece explained: refused; less: allowed."""
-    from engine.search import EXPLAINED_SHARE
+    from engine.segmentation.search import EXPLAINED_SHARE
 
     seq = _table2_sequence(held_out_instances, 2)
     lib = [p for p in drawing_library if p.name != "squiggle-long"]
@@ -124,7 +127,7 @@ def test_a_slow_start_is_not_a_new_movement(monkeypatch):
     stay part of A. Scored with its own tiny extent (no NEW_MIN_EXTENT floor), that
     stretch looked precise enough to be learned as a primitive of its own."""
     import engine
-    from engine import search
+    from engine.segmentation import search
     from fixtures import kitchen
 
     demos, dt = kitchen.library_demonstrations(0)

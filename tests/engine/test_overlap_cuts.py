@@ -1,4 +1,7 @@
-"""Cuts reported in the middle of co-articulation overlaps (engine.segmentation.overlap_cuts)."""
+"""Cuts reported in the middle of co-articulation overlaps.
+
+(:func:`engine.segmentation.pipeline.overlap_cuts`)
+"""
 
 from __future__ import annotations
 
@@ -7,9 +10,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from engine.reproduction import reproduce_segment
-from engine.search import Piece
-from engine.segmentation import OVERLAP_SHARE, overlap_cuts, segment
+from engine.segmentation.pipeline import OVERLAP_SHARE, overlap_cuts, segment
+from engine.segmentation.replay import reproduce_segment
+from engine.segmentation.search import Piece
 from fixtures.sequences import make_sequence
 
 DT = 0.01

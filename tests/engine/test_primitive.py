@@ -1,4 +1,7 @@
-"""The stored form of a primitive: to_dict / from_dict and validation (engine.primitive)."""
+"""The stored form of a primitive: to_dict / from_dict and validation.
+
+(:mod:`engine.primitives.primitive`)
+"""
 
 from __future__ import annotations
 
@@ -10,7 +13,7 @@ import numpy as np
 import pytest
 
 from engine.errors import InvalidPrimitiveError
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
 
 ARRAY_FIELDS = ("weights", "delta_g", "scaled", "goal", "start", "noise", "template")
 SCALAR_FIELDS = (

@@ -1,4 +1,7 @@
-"""Linear responses (engine.response) and closed-form piece scoring (engine.scoring)."""
+"""Linear responses and closed-form piece scoring.
+
+(:mod:`engine.matching.response`, :mod:`engine.matching.scoring`)
+"""
 
 from __future__ import annotations
 
@@ -7,13 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from engine import scoring
-from engine.matching import LEARNED_STACKS_KEPT, LibraryMatcher, cached_entry
-from engine.primitive import Primitive
-from engine.reproduction import rollout
-from engine.response import response_bank
-from engine.scoring import fit_piece_ends, length_scale, tau_grid
-from engine.training import train_primitive
+from engine.matching import scoring
+from engine.matching.matcher import LEARNED_STACKS_KEPT, LibraryMatcher, cached_entry
+from engine.matching.response import response_bank
+from engine.matching.scoring import fit_piece_ends, length_scale, tau_grid
+from engine.primitives.primitive import Primitive
+from engine.primitives.rollout import rollout
+from engine.primitives.training import train_primitive
 from fixtures import drawing
 
 DT = drawing.DT

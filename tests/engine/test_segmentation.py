@@ -1,4 +1,4 @@
-"""``segment`` end to end on the 2D drawing fixtures (engine.segmentation)."""
+"""``segment`` end to end on the 2D drawing fixtures (engine.segmentation.pipeline)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
-from engine.reproduction import reproduce_segment
-from engine.result import SegmentOptions
-from engine.segmentation import segment
-from engine.training import train_primitive
+from engine.primitives.training import train_primitive
+from engine.segmentation.pipeline import segment
+from engine.segmentation.replay import reproduce_segment
+from engine.segmentation.result import SegmentOptions
 from fixtures import drawing
 
 from .conftest import SEQUENCE_SEEDS

@@ -10,7 +10,7 @@ import httpx
 import numpy as np
 import pytest
 
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
 from service.app import create_app
 from service.settings import Settings
 

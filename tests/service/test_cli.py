@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
 from service.cli import build_parser, main
 from service.store import Store
 

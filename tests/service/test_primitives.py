@@ -7,7 +7,7 @@ from collections.abc import Callable
 import httpx
 import pytest
 
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
 
 pytestmark = pytest.mark.anyio
 

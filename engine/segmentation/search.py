@@ -1,7 +1,7 @@
 """Choosing the cuts: the paper's greedy sequential search and a global search.
 
 Both work on the candidate cut points (nodes) and on the piece scores of a
-:class:`~engine.matching.LibraryMatcher`. A piece runs from one node to a later one; the
+:class:`~engine.matching.matcher.LibraryMatcher`. A piece runs from one node to a later one; the
 node is shared: it is the last sample of one piece and the first of the next.
 
 Objective of the global search
@@ -13,14 +13,14 @@ Dynamic programming over the nodes maximises, over all partitions of the recordi
 ``duration_s * score`` is the piece's log-likelihood per DOF in units of 1 / 100 Hz
 samples ... made independent of the sample rate by measuring length in seconds; the
 penalty per piece stops over-segmentation (every extra piece buys a fresh ``tau``,
-goal and start); the cut cost (:mod:`engine.cut_prior`) makes cuts where the recording
+goal and start); the cut cost (:mod:`engine.segmentation.cut_prior`) makes cuts where the recording
 moves at full speed unlikely when its movements pause between each other. A piece may
 also be *new*: it is then worth what its best primitive would be worth if that
 primitive's misfit (reduced chi-square) sat exactly at the novelty threshold, minus
 ``NEW_PENALTY``; so a piece is new when no primitive explains it within the noise the
 primitive showed in training (that noise scales with the piece's extent, taken as at
 least ``NEW_MIN_EXTENT`` length scales of the recording). New pieces are learned one at
-a time and the search is repeated (see :mod:`engine.segmentation`); a piece mostly
+a time and the search is repeated (see :mod:`engine.segmentation.pipeline`); a piece mostly
 inside samples that the library explains well may not be new (``explained``).
 
 Greedy search
@@ -39,8 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.matching import LibraryMatcher, PieceMatches
-from engine.scoring import piece_extent
+from engine.matching.matcher import LibraryMatcher, PieceMatches
+from engine.matching.scoring import piece_extent
 
 FloatArray = NDArray[np.float64]
 
@@ -122,7 +122,7 @@ def global_search(
     ``explained`` (one flag per sample) marks samples the library explains well; a piece
     with more than :data:`EXPLAINED_SHARE` of its samples ``start .. end - 1`` marked may
     not be new. ``cut_cost`` (one per node, score-seconds) is charged to every piece
-    that ends at that node (:mod:`engine.cut_prior`).
+    that ends at that node (:mod:`engine.segmentation.cut_prior`).
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)

@@ -2,8 +2,8 @@
 
 :func:`em_fit` estimates ``theta = {tau, g, Q, R}`` of a library primitive from an
 observed (partial) trajectory by maximising ``ln p(Y | theta)`` of the Euler LDS of
-:mod:`engine.lds`. The E-step is the Kalman filter and RTS smoother of
-:mod:`engine.kalman` (one 2-state system per DOF, batched). The M-step is a sequence of
+:mod:`engine.stochastic.lds`. The E-step is the Kalman filter and RTS smoother of
+:mod:`engine.stochastic.kalman` (one 2-state system per DOF, batched). The M-step is a sequence of
 conditional maximisations of the expected complete-data log-likelihood ``Q(theta)``:
 
 1. ``(tau, g)`` with ``Q, R`` at their old values;
@@ -13,7 +13,7 @@ conditional maximisations of the expected complete-data log-likelihood ``Q(theta
 Joint versus sequential ``(tau, g)`` update
 -------------------------------------------
 Per DOF, ``s_t - s_{t-1} = tau (A2 s_{t-1} + B k_t) + (tau g) B c_t + eps`` (see
-:mod:`engine.lds` for ``c, k``), so with the phase held at the old ``tau`` the transition
+:mod:`engine.stochastic.lds` for ``c, k``), so with the phase held at the old ``tau`` the transition
 is linear in ``theta = (tau, tau g_1, .., tau g_D)`` and ``Q(theta)`` is a concave
 quadratic in it, built from the smoothed moments and weighted by ``Q^{-1}``. ``joint=True``
 maximises it exactly with one ``(D + 1) x (D + 1)`` solve. ``joint=False`` is the paper's
@@ -51,20 +51,21 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-# Input validation, starting values and the LDS are in engine.em_problem, the M-step
-# algebra in engine.em_mstep; their constants and the M-step pieces the tests call
-# stay importable from here (``X as X``: explicit re-exports).
-from engine.em_mstep import MIN_SD_RATIO as MIN_SD_RATIO
-from engine.em_mstep import _m_step, _Moments
-from engine.em_mstep import _quadratic as _quadratic
-from engine.em_mstep import _tau_goal_step as _tau_goal_step
-from engine.em_problem import Q_SD_RATIO as Q_SD_RATIO
-from engine.em_problem import R_SD_RATIO as R_SD_RATIO
-from engine.em_problem import VELOCITY_PRIOR as VELOCITY_PRIOR
-from engine.em_problem import _extent, _model, _Params, _Problem, _setup
 from engine.errors import InvalidTrajectoryError
-from engine.kalman import SmootherResult, kalman_filter, rts_smoother
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
+
+# Input validation, starting values and the LDS are in engine.stochastic.em_problem, the M-step
+# algebra in engine.stochastic.em_mstep; their constants and the M-step pieces the tests call
+# stay importable from here (``X as X``: explicit re-exports).
+from engine.stochastic.em_mstep import MIN_SD_RATIO as MIN_SD_RATIO
+from engine.stochastic.em_mstep import _m_step, _Moments
+from engine.stochastic.em_mstep import _quadratic as _quadratic
+from engine.stochastic.em_mstep import _tau_goal_step as _tau_goal_step
+from engine.stochastic.em_problem import Q_SD_RATIO as Q_SD_RATIO
+from engine.stochastic.em_problem import R_SD_RATIO as R_SD_RATIO
+from engine.stochastic.em_problem import VELOCITY_PRIOR as VELOCITY_PRIOR
+from engine.stochastic.em_problem import _extent, _model, _Params, _Problem, _setup
+from engine.stochastic.kalman import SmootherResult, kalman_filter, rts_smoother
 
 FloatArray = NDArray[np.float64]
 
@@ -286,7 +287,7 @@ def learn_noise(
     demonstration's own duration and end point and ``Q`` fixed (default
     ``(Q_SD_RATIO * extent)^2 I``). The learned ``R`` is divided by the squared extent
     (``max`` over DOF of ``np.ptp``) and averaged over demonstrations, the dimensionless
-    convention of :attr:`engine.primitive.Primitive.noise`.
+    convention of :attr:`engine.primitives.primitive.Primitive.noise`.
 
     Parameters
     ----------

@@ -1,9 +1,9 @@
 """Compiled loops that build a primitive's data-independent tables (numba).
 
 :func:`simulate_responses` simulates a primitive's unit responses on a ``tau`` grid
-(used by :mod:`engine.response`); :func:`bank_tables` and :func:`factor_tables` turn a
+(used by :mod:`engine.matching.response`); :func:`bank_tables` and :func:`factor_tables` turn a
 bank into the prefix sums and Cholesky factors the scoring pass reads (used by
-:mod:`engine.bank_stack`). Each is done once per primitive and grid and memoised.
+:mod:`engine.matching.bank_stack`). Each is done once per primitive and grid and memoised.
 
 Compiled functions are cached on disk (``cache=True``), so a process compiles them
 once per machine; set ``NUMBA_CACHE_DIR`` where the package directory is read-only.

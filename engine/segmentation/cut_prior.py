@@ -13,7 +13,7 @@ global search therefore charges every cut::
 ``speed_ratio`` is the speed at the node over the largest speed within ``WINDOW``
 seconds of it (0 at a full stop, 1 at a speed peak). ``CUT_COST`` is in the search's
 score-seconds: a cut at full speed costs as much as one extra segment
-(:data:`engine.search.PENALTY`).
+(:data:`engine.segmentation.search.PENALTY`).
 
 Not every recording pauses: co-articulated movements blend, and at their true boundary
 the speed may not dip at all. ``weight`` says how far speed is evidence here: the number

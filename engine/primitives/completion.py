@@ -17,11 +17,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicHermiteSpline
 
-from engine.candidates import smoothed_velocity
-from engine.dmp import ALPHA_X, N_BASIS, basis_activations, forcing_target, phase
-from engine.evidence import log_evidence
-from engine.primitive import Primitive
-from engine.training import train_primitive
+from engine.kinematics import smoothed_velocity
+from engine.primitives.dmp import ALPHA_X, N_BASIS, basis_activations, forcing_target, phase
+from engine.primitives.evidence import log_evidence
+from engine.primitives.primitive import Primitive
+from engine.primitives.training import train_primitive
 
 FloatArray = NDArray[np.float64]
 

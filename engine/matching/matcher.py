@@ -14,13 +14,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine import scoring
-from engine.bank_stack import BankStack, StackEntry, stack_entry
-from engine.candidates import smoothed_velocity
-from engine.memo import Memo
-from engine.primitive import Primitive
-from engine.response import response_bank
-from engine.scoring import StackFits, fit_stack_starts, model_constants, tau_grid
+from engine.kinematics import smoothed_velocity
+from engine.matching import scoring
+from engine.matching.bank_stack import BankStack, StackEntry, stack_entry
+from engine.matching.memo import Memo
+from engine.matching.response import response_bank
+from engine.matching.scoring import StackFits, fit_stack_starts, model_constants, tau_grid
+from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 
@@ -46,7 +46,7 @@ class PieceMatches:
         the only fits the searches use, so the matcher keeps no other (its cache holds
         every piece start of a recording).
     misfit : ndarray, shape (n_primitives, n_ends)
-        Reduced chi-square of each fit (see :class:`engine.scoring.PieceFits`).
+        Reduced chi-square of each fit (see :class:`engine.matching.scoring.PieceFits`).
     phase0 : ndarray, shape (n_primitives, n_ends)
     """
 
@@ -110,7 +110,7 @@ def cached_entry(
     *,
     cache: bool = True,
 ) -> StackEntry:
-    """The :class:`~engine.bank_stack.StackEntry` of ``primitive`` on a grid, memoised.
+    """The :class:`~engine.matching.bank_stack.StackEntry` of ``primitive`` on a grid, memoised.
 
     Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
     so an edited primitive never reuses a stale entry. With ``cache=False`` (a primitive
@@ -162,7 +162,7 @@ class LibraryMatcher:
     ) -> None:
         self.learned_noise = learned_noise
         #: observed velocity per sample (the prior mean of a piece's start velocity):
-        #: ``velocity`` if given, else :func:`engine.candidates.smoothed_velocity` of ``y``
+        #: ``velocity`` if given, else :func:`engine.kinematics.smoothed_velocity` of ``y``
         self.velocity = smoothed_velocity(y, dt) if velocity is None else velocity
         self.y = y
         self.dt = dt

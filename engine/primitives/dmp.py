@@ -14,7 +14,7 @@ Conventions used throughout the engine
   zero-order hold on ``u`` (the exact solution of the linear system between samples), so
   a primitive trained at one duration reproduces the same shape at any other: the Euler
   step of the paper distorts the spring by ``O(alpha_z tau dt)``, up to 25 % for a 1 s
-  movement at 100 Hz. The EM of :mod:`engine.em` keeps the paper's Euler form, where the
+  movement at 100 Hz. The EM of :mod:`engine.stochastic.em` keeps the paper's Euler form, where the
   transition is linear in ``tau``.
 * Spatial scaling ``s = (g - p0) / delta_g`` per DOF. Where a demonstration starts and ends
   at the same place (``|delta_g|`` below :data:`DEGENERATE_RATIO` of the DOF's extent) the

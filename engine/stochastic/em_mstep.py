@@ -1,10 +1,10 @@
-"""The M-step of :mod:`engine.em`: conditional maximisation of ``Q(theta)``.
+"""The M-step of :mod:`engine.stochastic.em`: conditional maximisation of ``Q(theta)``.
 
 From the smoothed moments (:class:`_Moments`) of the E-step, :func:`_m_step` updates
 ``(tau, g)`` at the old noise -- jointly or the paper's ``tau`` then ``g``
 (:func:`_quadratic`, :func:`_tau_goal_step`) -- and then ``Q`` and ``R`` at the new
-``(tau, g)`` (:func:`_noise_step`). See :mod:`engine.em` for the derivation and the choice
-between the joint and the sequential update.
+``(tau, g)`` (:func:`_noise_step`). See :mod:`engine.stochastic.em` for the derivation and
+the choice between the joint and the sequential update.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.em_problem import _model, _Params, _Problem
-from engine.lds import a2_matrix, b_vector, input_coefficients
+from engine.stochastic.em_problem import _model, _Params, _Problem
+from engine.stochastic.lds import a2_matrix, b_vector, input_coefficients
 
 FloatArray = NDArray[np.float64]
 

@@ -28,9 +28,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.dmp import basis_activations, zoh_transition
-from engine.primitive import Primitive
-from engine.table_kernels import simulate_responses
+from engine.matching.table_kernels import simulate_responses
+from engine.primitives.dmp import basis_activations, zoh_transition
+from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 

@@ -3,7 +3,7 @@
 A piece ``y[a : a + h]`` is scored against a primitive by the likelihood of the
 stochastic DMP in the limit of vanishing process noise (``Q -> 0``), with the
 observation noise ``R`` at its maximum-likelihood value: for each ``tau`` of the
-primitive's :class:`~engine.response.ResponseBank`, the goal, start and start velocity
+primitive's :class:`~engine.matching.response.ResponseBank`, the goal, start and start velocity
 of every DOF follow from least squares (the rollout is linear in them), and ``R_d`` is
 the mean squared residual of DOF ``d``. Because all quantities are prefix sums over the
 piece, one pass scores every candidate end at once.
@@ -37,9 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.bank_stack import BankStack, stack_entry
-from engine.kernels import score_pieces, shared_sums
-from engine.response import ResponseBank
+from engine.matching.bank_stack import BankStack, stack_entry
+from engine.matching.kernels import score_pieces, shared_sums
+from engine.matching.response import ResponseBank
 
 FloatArray = NDArray[np.float64]
 

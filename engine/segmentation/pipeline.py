@@ -1,10 +1,11 @@
 """``segment``: the whole method of the paper on one recording.
 
-Step 1 finds candidate cuts (:mod:`engine.candidates`), Step 2 scores pieces against the
-library (:mod:`engine.matching`), the search (:mod:`engine.search`) picks the cuts, and
-Step 3 learns pieces that match nothing (:mod:`engine.completion`), after which the
-search continues with the grown library, so later occurrences of the new movement are
-recognised as the learned primitive.
+Step 1 finds candidate cuts (:mod:`engine.segmentation.candidates`), Step 2 scores pieces
+against the library (:mod:`engine.matching.matcher`), the search
+(:mod:`engine.segmentation.search`) picks the cuts, and Step 3 learns pieces that match
+nothing (:mod:`engine.primitives.completion`), after which the search continues with the
+grown library, so later occurrences of the new movement are recognised as the learned
+primitive.
 """
 
 from __future__ import annotations
@@ -15,16 +16,24 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.candidates import local_minima, smoothed_velocity, velocity_profile
-from engine.completion import learn_primitive, piece_evidence
-from engine.cut_prior import cut_costs, snap_to_dips, stopped_at
-from engine.dtw import dtw_segment
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
-from engine.matching import PHASE_OFFSETS, LibraryMatcher
-from engine.primitive import Primitive
-from engine.result import Segment, SegmentationResult, SegmentOptions
-from engine.scoring import length_scale
-from engine.search import NEW, Piece, SearchParams, global_search, greedy_step, refine_cuts
+from engine.kinematics import smoothed_velocity, velocity_profile
+from engine.matching.matcher import PHASE_OFFSETS, LibraryMatcher
+from engine.matching.scoring import length_scale
+from engine.primitives.completion import learn_primitive, piece_evidence
+from engine.primitives.primitive import Primitive
+from engine.segmentation.candidates import local_minima
+from engine.segmentation.cut_prior import cut_costs, snap_to_dips, stopped_at
+from engine.segmentation.dtw import dtw_segment
+from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
+from engine.segmentation.search import (
+    NEW,
+    Piece,
+    SearchParams,
+    global_search,
+    greedy_step,
+    refine_cuts,
+)
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[float], None]
@@ -312,7 +321,7 @@ def overlap_cuts(
     middle of that overlap, which is where the fixtures (and a person marking the
     recording) put the boundary of co-articulated movements; with movements joined end
     to end the cover is about 1 and the node stays. Where the recording is at a stop
-    (``stopped[i]`` for the end of piece ``i``; see :mod:`engine.cut_prior`) the two
+    (``stopped[i]`` for the end of piece ``i``; see :mod:`engine.segmentation.cut_prior`) the two
     movements do not overlap and the node stays too: a learned primitive's completed
     trajectory runs past the end of the piece it was learned from, so its cover there
     is below 1 without any overlap.

@@ -1,8 +1,8 @@
 """The compiled scoring pass (numba): the engine's hot loop.
 
 The running least-squares fit of ``(g, p0, v0)`` behind every piece score
-(:func:`shared_sums` and :func:`score_pieces`, used by :mod:`engine.scoring`) on the
-data-independent tables of :mod:`engine.table_kernels`. Each computes what its docstring
+(:func:`shared_sums` and :func:`score_pieces`, used by :mod:`engine.matching.scoring`) on the
+data-independent tables of :mod:`engine.matching.table_kernels`. Each computes what its docstring
 states, equal to the numpy formulation up to rounding; the tests compare both with
 numpy references (``tests/engine/reference_scoring.py``).
 
@@ -180,7 +180,7 @@ def score_pieces(
         First length index kept in ``shared`` per base row.
     force : ndarray, shape (n_prim, n_rows, n_dof, n_steps)
     factors : ndarray, shape (n_prim, total, n_dof, 12)
-        From :func:`engine.table_kernels.factor_tables`: the factor (or the matrix), ``sum
+        From :func:`engine.matching.table_kernels.factor_tables`: the factor (or the matrix), ``sum
         X F`` and ``sum F^2`` of each entry, side by side so that one entry is a few
         adjacent cache lines.
     az_bz : ndarray, shape (n_prim,)

@@ -1,8 +1,8 @@
-"""The EM problem of :mod:`engine.em`: validated inputs, starting values, and the LDS.
+"""The EM problem of :mod:`engine.stochastic.em`: validated inputs, starting values, and the LDS.
 
-:func:`_setup` checks the arguments of :func:`engine.em.em_fit` and builds the fixed
+:func:`_setup` checks the arguments of :func:`engine.stochastic.em.em_fit` and builds the fixed
 :class:`_Problem` (observations, ``p0``, ``v0``, extent) and the starting :class:`_Params`
-``theta = {tau, g, Q, R}``; :func:`_model` is the Euler LDS of :mod:`engine.lds` at a
+``theta = {tau, g, Q, R}``; :func:`_model` is the Euler LDS of :mod:`engine.stochastic.lds` at a
 parameter set, with the prior on ``s_0`` that EM uses.
 """
 
@@ -14,9 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.errors import InvalidTrajectoryError
-from engine.kalman import LinearGaussianModel
-from engine.lds import dmp_model
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
+from engine.stochastic.kalman import LinearGaussianModel
+from engine.stochastic.lds import dmp_model
 
 FloatArray = NDArray[np.float64]
 

@@ -10,7 +10,7 @@ Euler discretisation, exactly as in the paper, per degree of freedom with the st
     u_t = alpha_z beta_z g + s f(x_t),    x_t = exp(-alpha_x tau dt t)
 
 with ``s = (g - p0) / delta_g`` for a scaled DOF and ``s = 1`` otherwise (see
-:mod:`engine.dmp`). ``tau`` is ``1 / duration`` in 1/s and ``z = v / tau`` carries the
+:mod:`engine.primitives.dmp`). ``tau`` is ``1 / duration`` in 1/s and ``z = v / tau`` carries the
 unit of length. The DOF share the phase and are independent given ``tau``.
 
 The input is affine in the goal: ``u_t = g c_t + k_t`` with
@@ -18,7 +18,7 @@ The input is affine in the goal: ``u_t = g c_t + k_t`` with
 * scaled DOF:   ``c_t = alpha_z beta_z + f(x_t) / delta_g``,  ``k_t = -p0 f(x_t) / delta_g``
 * unscaled DOF: ``c_t = alpha_z beta_z``,                     ``k_t = f(x_t)``
 
-so the transition term ``B tau u`` is linear in ``(tau, tau g)``, which :mod:`engine.em`
+so the transition term ``B tau u`` is linear in ``(tau, tau g)``, which :mod:`engine.stochastic.em`
 exploits.
 """
 
@@ -29,10 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.dmp import forcing
 from engine.errors import InvalidPrimitiveError, InvalidTrajectoryError
-from engine.kalman import LinearGaussianModel
-from engine.primitive import Primitive
+from engine.primitives.dmp import forcing
+from engine.primitives.primitive import Primitive
+from engine.stochastic.kalman import LinearGaussianModel
 
 FloatArray = NDArray[np.float64]
 

@@ -8,7 +8,7 @@ distance). As in the paper, the search is sequential: from the current start, th
 (candidate end, primitive) pair with the smallest distance is chosen.
 
 The distance is a plain double loop compiled by numba (cached on disk like the kernels
-of :mod:`engine.kernels`); ``tests/engine/test_dtw.py`` holds the naive reference it is
+of :mod:`engine.matching.kernels`); ``tests/engine/test_dtw.py`` holds the naive reference it is
 tested against. ``dtaidistance`` is not used here: its C ``distance`` returns the square
 root of the summed *squared* local costs, with no path length, which is another
 quantity; ``benchmarks.speed`` times it beside this baseline.
@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from engine import dmp
 from engine.errors import InvalidTrajectoryError
-from engine.primitive import Primitive
-from engine.result import Segment
+from engine.primitives import dmp
+from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 
@@ -68,35 +67,3 @@ def rollout(
         beta_z=primitive.beta_z,
         alpha_x=primitive.alpha_x,
     )
-
-
-def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> FloatArray:
-    """Regenerate a recognised segment at its fitted ``tau``, goal and start.
-
-    The movement is rolled out from ``segment.fit_start`` (where the fitted start state
-    applies) and the samples from ``segment.start`` on are returned. A segment reported
-    to start before its fit (its cut moved back to a speed dip) holds the fitted start
-    position until the fit begins.
-
-    Returns
-    -------
-    ndarray, shape (segment.end - segment.start, n_dof)
-    """
-    first = segment.start if segment.fit_start is None else segment.fit_start
-    lead = max(0, first - segment.start)
-    n = segment.end - first
-    p0 = np.asarray(segment.p0 if segment.p0 else segment.goal, dtype=float)
-    v0 = np.asarray(segment.v0, dtype=float) if segment.v0 else None
-    path = rollout(
-        primitive,
-        start=p0,
-        goal=np.asarray(segment.goal),
-        duration=1.0 / segment.tau,
-        dt=dt,
-        n_steps=n,
-        start_velocity=v0,
-        phase0=segment.phase0,
-    )
-    if lead:
-        return np.vstack([np.repeat(path[:1], lead, axis=0), path])
-    return path[segment.start - first :]

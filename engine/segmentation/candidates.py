@@ -5,23 +5,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
+
+from engine.kinematics import smoothed_velocity, velocity_profile
 
 FloatArray = NDArray[np.float64]
-
-
-def _window(n: int, dt: float, smoothing: float) -> tuple[int, int]:
-    win = int(round(smoothing / dt)) | 1
-    win = max(5, win)
-    if win > n:
-        win = n if n % 2 == 1 else n - 1
-    return win, min(3, win - 1)
-
-
-def smoothed_velocity(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
-    """Velocity in units per second from a Savitzky-Golay filter, shape (n, n_dof)."""
-    win, order = _window(y.shape[0], dt, smoothing)
-    return savgol_filter(y, win, order, deriv=1, delta=dt, axis=0)
 
 
 def cut_profile(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
@@ -44,28 +31,6 @@ def cut_profile(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatAr
     ndarray, shape (n,)
     """
     return velocity_profile(smoothed_velocity(y, dt, smoothing=smoothing), dt, smoothing=smoothing)
-
-
-def velocity_profile(v: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
-    """:func:`cut_profile` from the velocity :func:`smoothed_velocity` returns.
-
-    Parameters
-    ----------
-    v : ndarray, shape (n, n_dof)
-        Velocity in units per second.
-    dt : float
-        Sample period in seconds.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-    """
-    win, order = _window(v.shape[0], dt, smoothing)
-    speed = np.sqrt(np.sum(v**2, axis=1))
-    accel = savgol_filter(speed, win, order, deriv=1, delta=dt)
-    v2 = speed**2
-    a2 = accel**2
-    return v2 / max(float(v2.mean()), 1e-300) + a2 / max(float(a2.mean()), 1e-300)
 
 
 def local_minima(h: FloatArray) -> NDArray[np.int64]:

@@ -1,10 +1,10 @@
 """A library's response banks stacked for the compiled scoring pass.
 
 A :class:`StackEntry` is what scoring needs of one primitive's
-:class:`~engine.response.ResponseBank`: the primitive-independent responses of the grid,
+:class:`~engine.matching.response.ResponseBank`: the primitive-independent responses of the grid,
 its forcing response and the data-independent tables of :func:`piece_tables`. A
 :class:`BankStack` holds the entries of the primitives on one grid, with their Cholesky
-factors, as arrays with a leading primitive axis (see :mod:`engine.kernels`).
+factors, as arrays with a leading primitive axis (see :mod:`engine.matching.kernels`).
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.memo import Memo
-from engine.response import ResponseBank
-from engine.table_kernels import bank_tables, factor_tables
+from engine.matching.memo import Memo
+from engine.matching.response import ResponseBank
+from engine.matching.table_kernels import bank_tables, factor_tables
 
 FloatArray = NDArray[np.float64]
 
@@ -86,7 +86,7 @@ class StackEntry:
     the grid and are shared by every primitive with the same gains; ``force`` (here of
     shape (n_tau, n_dof, n_steps): one contiguous series per row and DOF), the tables and
     ``az_bz``, ``scaled``, ``delta_g`` are the primitive's own (see
-    :class:`~engine.response.ResponseBank` and :class:`PieceTables`). ``key`` identifies
+    :class:`~engine.matching.response.ResponseBank` and :class:`PieceTables`). ``key`` identifies
     the content (empty: not to be cached), ``grid`` the grid and gains (empty: compare
     the arrays).
     """
@@ -158,8 +158,8 @@ class BankStack:
         #: Score with each primitive's learned noise and the start-state prior (else with
         #: the maximum-likelihood noise and no prior); every entry then needs its noise.
         self.learned = learned
-        #: The model constants in force (``engine.scoring.model_constants()``), read by the kernels:
-        #: START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR.
+        #: The model constants in force (``engine.matching.scoring.model_constants()``), read
+        #: by the kernels: START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR.
         self.consts = consts
         self.taus = entry.taus
         self.phase0 = entry.phase0

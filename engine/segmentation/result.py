@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.errors import EngineError
-from engine.primitive import Primitive
+from engine.primitives.primitive import Primitive
 
 Method = Literal["dmp", "dtw"]
 Search = Literal["greedy", "global"]
@@ -71,9 +71,9 @@ class Segment:
     fraction of the movement already done at ``fit_start`` (co-articulation).
     ``fit_start`` is the sample where the fitted start state applies: the piece the search
     chose begins there; ``start`` lies later when the cut was moved to the middle of the
-    overlap of two co-articulated movements (see :func:`engine.segmentation.overlap_cuts`),
+    overlap of two co-articulated movements (see :func:`engine.segmentation.pipeline.overlap_cuts`),
     and a few samples either side when it was moved to a speed dip
-    (:func:`engine.cut_prior.snap_to_dips`). ``None`` means ``start``.
+    (:func:`engine.segmentation.cut_prior.snap_to_dips`). ``None`` means ``start``.
     """
 
     start: int

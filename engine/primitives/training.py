@@ -7,9 +7,9 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from engine.dmp import ALPHA_X, ALPHA_Z, BETA_Z, N_BASIS, fit_weights, rollout
 from engine.errors import InvalidTrajectoryError
-from engine.primitive import Primitive
+from engine.primitives.dmp import ALPHA_X, ALPHA_Z, BETA_Z, N_BASIS, fit_weights, rollout
+from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 

@@ -1,0 +1,28 @@
+"""The segmentation itself: Steps 1 to 3 of Meier, Theodorou and Schaal 2012.
+
+Candidate cuts at the minima of the speed profile (Step 1,
+:mod:`~engine.segmentation.candidates`, with the speed prior on cuts of
+:mod:`~engine.segmentation.cut_prior`), the greedy (the paper's) or global search over
+the matcher's piece scores (:mod:`~engine.segmentation.search`), the learning of pieces
+that match nothing (Step 3) in :func:`segment` (:mod:`~engine.segmentation.pipeline`),
+its results (:mod:`~engine.segmentation.result`), the replay of a recognised segment
+(:mod:`~engine.segmentation.replay`) and the DTW baseline of Section 5.1
+(:mod:`~engine.segmentation.dtw`).
+"""
+
+from engine.segmentation.candidates import candidate_points, cut_profile
+from engine.segmentation.dtw import dtw_distance
+from engine.segmentation.pipeline import segment
+from engine.segmentation.replay import reproduce_segment
+from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
+
+__all__ = [
+    "Segment",
+    "SegmentOptions",
+    "SegmentationResult",
+    "candidate_points",
+    "cut_profile",
+    "dtw_distance",
+    "reproduce_segment",
+    "segment",
+]
