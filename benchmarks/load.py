@@ -46,7 +46,7 @@ from urllib.parse import urlsplit
 
 import httpx
 
-from service.local_server import free_port, serve_command, stop, wait_healthy
+from service.client.local_server import free_port, serve_command, stop, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "fixtures" / "samples"

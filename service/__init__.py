@@ -14,7 +14,7 @@ __all__ = ["VERSION", "Settings", "create_app"]
 
 def __getattr__(name: str) -> Any:
     if name == "create_app":
-        from service.app import create_app
+        from service.api.app import create_app
 
         return create_app
     if name == "Settings":

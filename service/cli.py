@@ -34,7 +34,7 @@ def _add_reader_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _reader(args: argparse.Namespace) -> dict[str, Any]:
-    from service.deps import parse_columns
+    from service.api.deps import parse_columns
 
     return {
         "topic": args.topic,
@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_reader_arguments(segment)
 
-    from service.upload import add_arguments as add_upload_arguments
+    from service.client.folder_upload import add_arguments as add_upload_arguments
 
     add_upload_arguments(
         commands.add_parser("upload", help="send recordings to a server and collect the results")
@@ -110,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from service.app import create_app
+    from service.api.app import create_app
 
     logging.basicConfig(
         level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
@@ -127,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "serve":
         return _serve(args)
     if args.command == "upload":
-        from service.upload import run as upload
+        from service.client.folder_upload import run as upload
 
         return upload(args)
     from service import cli_commands

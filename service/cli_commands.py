@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from service import tasks
+from service.jobs import tasks
 from service.settings import Settings
 from service.store import Store
 
@@ -97,7 +97,7 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
     finally:
         store.close()
     if getattr(args, "plot", None):
-        from service.plots import write_segmentation_plot
+        from service.outputs.plots import write_segmentation_plot
 
         write_segmentation_plot(args.plot, data, reader, done.result or {}, title=args.file.name)
     if args.json:
@@ -205,7 +205,7 @@ def _export(args: argparse.Namespace, store: Store, reader: dict, settings: Sett
 
 
 def _import(args: argparse.Namespace, store: Store, reader: dict, settings: Settings) -> int:
-    from engine.primitives.primitive import Primitive
+    from engine import Primitive
 
     document = json.loads(args.file.read_text())
     if not isinstance(document, dict) or document.get("format") != EXPORT_FORMAT:

@@ -1,7 +1,7 @@
 """The one validated configuration object of the service.
 
 Values come from keyword arguments (the CLI) or from ``DMPSEG_*`` environment variables.
-:class:`Settings` is built inside :func:`service.app.create_app` or the CLI, never at import.
+:class:`Settings` is built inside :func:`service.api.app.create_app` or the CLI, never at import.
 """
 
 from __future__ import annotations

@@ -166,7 +166,7 @@ class JobRepository:
         """Finish a job in one transaction: write learned primitives, bump the version, store
         the result with segments referring to primitive ids.
 
-        ``outcome`` is what :func:`service.tasks.segment_recording` returns: ``segments``
+        ``outcome`` is what :func:`service.jobs.tasks.segment_recording` returns: ``segments``
         with engine ``primitive_key`` values (a library primitive's key is its id),
         ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
         ``warnings``.

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from engine.primitives.primitive import Primitive
-from service.app import create_app
+from service.api.app import create_app
 from service.settings import Settings
 
 

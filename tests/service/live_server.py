@@ -16,7 +16,7 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from service.local_server import free_port, serve_command, stop, wait_healthy
+from service.client.local_server import free_port, serve_command, stop, wait_healthy
 from tests.service.conftest import build_mcap, build_sequence_csv
 from tests.service.test_e2e_server import ROOT
 

@@ -23,7 +23,7 @@ from schemathesis.specs.openapi.checks import (
     status_code_conformance,
 )
 
-from service.app import create_app
+from service.api.app import create_app
 from service.settings import Settings
 from tests.service.conftest import build_primitive
 

@@ -16,7 +16,7 @@ import httpx
 import pytest
 from starlette.routing import Mount, Route
 
-from service.auth import PROBE_PATHS
+from service.api.auth import PROBE_PATHS
 from service.settings import Settings
 
 pytestmark = pytest.mark.anyio

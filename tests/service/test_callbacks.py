@@ -14,7 +14,7 @@ from typing import Any
 import httpx
 import pytest
 
-from service.callbacks import sign, verify
+from service.jobs.callbacks import sign, verify
 from service.settings import Settings
 from tests.service.conftest import build_sequence_csv
 from tests.service.live_server import (

@@ -25,7 +25,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from service.local_server import free_port, serve_command, wait_healthy
+from service.client.local_server import free_port, serve_command, wait_healthy
 from tests.service.conftest import build_sequence_csv, engine_ready
 from tests.service.live_server import KEY, http_client, import_drawing_library, wait_job
 from tests.service.test_e2e_server import ROOT

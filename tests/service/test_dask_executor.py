@@ -14,10 +14,10 @@ from typing import Any
 
 import pytest
 
-from service.dask_executor import DaskExecutor, _distributed
-from service.executor import ExecutorUnavailableError, JobTimeoutError, WorkerCrashedError
-from service.local_server import free_port
-from service.progress import ProgressHub, ProgressReporter
+from service.client.local_server import free_port
+from service.jobs.dask_executor import DaskExecutor, _distributed
+from service.jobs.executor import ExecutorUnavailableError, JobTimeoutError, WorkerCrashedError
+from service.jobs.progress import ProgressHub, ProgressReporter
 from service.settings import Settings
 from tests.service.test_pool import _pid_of, always_crash, pid, sleep_and_mark, square
 

@@ -12,7 +12,7 @@ import httpx
 import numpy as np
 import pytest
 
-from service.local_server import free_port, serve_command, stop, wait_healthy
+from service.client.local_server import free_port, serve_command, stop, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[2]
 KEY = "e2e-secret-key"

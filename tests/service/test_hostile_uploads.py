@@ -21,7 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
-from service.limits import MAX_FORM_PARTS, MAX_TRAINING_FILES
+from service.api.limits import MAX_FORM_PARTS, MAX_TRAINING_FILES
 from tests.service.conftest import build_csv, build_mcap
 from tests.service.live_server import KEY, http_client, running_server_process
 

@@ -18,7 +18,7 @@ from typing import Any
 import httpx
 import pytest
 
-from service.local_server import free_port, serve_command, stop, wait_healthy
+from service.client.local_server import free_port, serve_command, stop, wait_healthy
 from tests.service.test_e2e_server import ROOT
 from tests.service.test_plots import png_size
 

@@ -12,7 +12,8 @@ import httpx
 import numpy as np
 import pytest
 
-from service import plots
+from service.api.routes.page import STATIC_DIR
+from service.outputs import plots
 from service.settings import Settings
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -216,8 +217,7 @@ async def test_page_loads_without_a_key_but_its_api_calls_need_one(
 
 def test_page_fetches_nothing_from_the_internet() -> None:
     """The page's files reference no external URL (no CDN, no web fonts)."""
-    static = Path(plots.__file__).parent / "static"
-    for path in static.iterdir():
+    for path in STATIC_DIR.iterdir():
         text = path.read_text()
         assert "http://" not in text and "https://" not in text, path.name
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from service.pool import BLAS_THREAD_VARS, JobTimeoutError, WorkerCrashedError, WorkerPool
+from service.jobs.pool import BLAS_THREAD_VARS, JobTimeoutError, WorkerCrashedError, WorkerPool
 
 pytestmark = pytest.mark.anyio
 

@@ -11,7 +11,7 @@ import httpx
 import pytest
 from mcap.reader import make_reader
 
-from service.annotate import LOG_TOPIC, SEGMENTS_TOPIC
+from service.outputs.annotate import LOG_TOPIC, SEGMENTS_TOPIC
 from tests.service.conftest import build_sequence_csv
 from tests.service.live_server import (
     LIBRARY,

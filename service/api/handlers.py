@@ -111,7 +111,7 @@ def install_exception_handlers(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, _validation)
     app.add_exception_handler(NotFoundError, _not_found)
     app.add_exception_handler(ConflictError, _conflict)
-    from engine.errors import EngineError
+    from engine import EngineError
 
     app.add_exception_handler(EngineError, _value_error)
     try:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Response, status
 
-from service.deps import LibraryDep, StoreDep
-from service.routes import problem_responses
-from service.schemas import LibraryCreate, LibraryList, LibraryPublic
+from service.api.deps import LibraryDep, StoreDep
+from service.api.routes import problem_responses
+from service.api.schemas import LibraryCreate, LibraryList, LibraryPublic
 from service.store import LibraryRecord
 
 router = APIRouter(prefix="/libraries", tags=["libraries"], responses=problem_responses(401))

@@ -7,8 +7,8 @@ from typing import Any
 
 from fastapi import UploadFile
 
-from service import tasks
-from service.executor import Executor, WorkerCrashedError
+from service.jobs import tasks
+from service.jobs.executor import Executor, WorkerCrashedError
 from service.problems import InvalidInputProblem, raise_problem
 from service.store import RecordingRecord, Store
 from service.store.recordings import sha256_hex

@@ -1,14 +1,17 @@
-"""The interface the service runs CPU-bound calls through, and how it is chosen.
+"""The interface the service runs CPU-bound calls through, and the errors of every executor.
 
 An :class:`Executor` runs a module-level function on plain, picklable data somewhere
 else (a local worker process or a Dask worker) and returns its plain result; only the
 API process writes to SQLite. Two implementations:
 
-- :class:`service.pool.WorkerPool` (``DMPSEG_EXECUTOR=local``, the default): spawned
+- :class:`service.jobs.pool.WorkerPool` (``DMPSEG_EXECUTOR=local``, the default): spawned
   worker processes on this machine.
-- :class:`service.dask_executor.DaskExecutor` (``DMPSEG_EXECUTOR=tcp://host:port``):
+- :class:`service.jobs.dask_executor.DaskExecutor` (``DMPSEG_EXECUTOR=tcp://host:port``):
   ``distributed.Client(address).get_executor(pure=False)``, with Dask as the optional
   extra ``dmpseg[dask]``.
+
+Which one runs is chosen where the app is built (:func:`service.api.app.build_executor`),
+so no implementation imports its chooser.
 
 Errors every executor raises instead of its own::
 
@@ -25,8 +28,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 if TYPE_CHECKING:
-    from service.progress import ProgressChannel
-    from service.settings import Settings
+    from service.jobs.progress import ProgressChannel
 
 T = TypeVar("T")
 
@@ -101,18 +103,3 @@ class Executor(Protocol):
     def shutdown(self) -> None:
         """Stop: cancel queued calls and end running ones."""
         ...
-
-
-def build_executor(settings: Settings) -> Executor:
-    """The executor ``settings.executor`` names: the local pool or a Dask scheduler.
-
-    Blocks while connecting to a Dask scheduler; raises :class:`ExecutorUnavailableError`
-    if ``distributed`` is not installed or the scheduler cannot be reached.
-    """
-    if settings.executor == "local":
-        from service.pool import WorkerPool
-
-        return WorkerPool(settings.workers)
-    from service.dask_executor import DaskExecutor
-
-    return DaskExecutor(settings.executor)

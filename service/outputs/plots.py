@@ -212,7 +212,7 @@ def primitive_figure(parameters: Mapping[str, Any], *, title: str = "") -> Primi
     training demonstrations are not stored, so they cannot be drawn.
     """
     import engine
-    from engine.primitives.primitive import Primitive
+    from engine import Primitive
 
     primitive = Primitive.from_dict(dict(parameters))
     dt = float(primitive.template_dt)
@@ -285,7 +285,7 @@ def segmentation_image(
     """
     import engine
     from service.ingest import read_trajectory
-    from service.tasks import build_read_options
+    from service.jobs.tasks import build_read_options
 
     trajectory = read_trajectory(data, build_read_options(dict(reader)))
     positions = np.asarray(trajectory.positions, dtype=float)

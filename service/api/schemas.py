@@ -10,32 +10,17 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+# The job's models are defined with the job documents (below the API, for the runner and
+# the callbacks) and re-exported here with the other bodies.
+from service.jobs.documents import JobStatus as JobStatus
+from service.jobs.documents import Problem as Problem
+from service.jobs.documents import SegmentationPublic as SegmentationPublic
+from service.jobs.documents import SegmentationResultPublic as SegmentationResultPublic
+from service.jobs.documents import SegmentationSummary as SegmentationSummary
+from service.jobs.documents import SegmentPublic as SegmentPublic
+
 LIBRARY_NAME = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,63}$"
 Origin = Literal["demonstrations", "learned", "imported"]
-JobStatus = Literal["queued", "running", "succeeded", "failed"]
-
-
-class Problem(BaseModel):
-    """An error, as RFC 9457 problem details (``application/problem+json``)."""
-
-    model_config = ConfigDict(
-        extra="allow",
-        json_schema_extra={
-            "examples": [
-                {
-                    "type": "https://dmpseg.dev/problems/not-found",
-                    "title": "Not found",
-                    "status": 404,
-                    "detail": "no library named 'kitchen-4d'",
-                }
-            ]
-        },
-    )
-
-    type: str = Field(description="URI naming the kind of problem")
-    title: str
-    status: int
-    detail: str
 
 
 class Health(BaseModel):
@@ -292,94 +277,6 @@ class SegmentationAccepted(BaseModel):
 
     id: str
     status: JobStatus
-
-
-class SegmentPublic(BaseModel):
-    """One recognised piece: samples ``start`` (first) to ``end`` (one past the last)."""
-
-    start: int
-    end: int
-    t_start: float
-    t_end: float
-    primitive_id: int | None
-    primitive_name: str
-    learned: bool = Field(description="True if the primitive was learned from this piece")
-    score: float | None
-    tau: float | None = Field(description="Fitted time scale, 1/s")
-    goal: list[float]
-
-
-class SegmentationResultPublic(BaseModel):
-    """Segments sorted and covering the recording, and the primitives learned."""
-
-    segments: list[SegmentPublic]
-    learned_primitives: list[int]
-    n_samples: int
-    sample_rate: float
-    t0_ns: int | None = Field(
-        default=None, description="Time of sample 0 in the recording's clock, in nanoseconds"
-    )
-    warnings: list[str]
-
-
-class SegmentationSummary(BaseModel):
-    """A job without its result."""
-
-    id: str
-    status: JobStatus
-    progress: float = Field(ge=0, le=1)
-    library: str
-    recording: str
-    library_version: int | None = Field(description="Library version the job used")
-    created_at: str
-    started_at: str | None
-    finished_at: str | None
-
-
-class SegmentationPublic(SegmentationSummary):
-    """A job with its error or result."""
-
-    model_config = ConfigDict(
-        json_schema_extra={
-            "examples": [
-                {
-                    "id": "a3f1c9e07b2d4c5e9f0a1b2c3d4e5f60",
-                    "status": "succeeded",
-                    "progress": 1.0,
-                    "library": "drawing-2d",
-                    "recording": "5d0c3e2b9f6a4f0e8c1d2b3a4f5e6d7c",
-                    "library_version": 7,
-                    "created_at": "2025-01-01T12:00:00.000000Z",
-                    "started_at": "2025-01-01T12:00:00.100000Z",
-                    "finished_at": "2025-01-01T12:00:02.0Z",
-                    "error": None,
-                    "result": {
-                        "segments": [
-                            {
-                                "start": 0,
-                                "end": 130,
-                                "t_start": 0.0,
-                                "t_end": 1.29,
-                                "primitive_id": 3,
-                                "primitive_name": "circle",
-                                "learned": False,
-                                "score": 2.4,
-                                "tau": 0.77,
-                                "goal": [0.1, 0.05],
-                            }
-                        ],
-                        "learned_primitives": [],
-                        "n_samples": 130,
-                        "sample_rate": 100.0,
-                        "warnings": [],
-                    },
-                }
-            ]
-        }
-    )
-
-    error: Problem | None
-    result: SegmentationResultPublic | None
 
 
 class RecordingList(BaseModel):

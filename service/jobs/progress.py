@@ -6,7 +6,7 @@ reads. Progress is not written to SQLite while a job runs (it becomes 1 when it 
 
 The channel belongs to the executor: the local pool uses a ``Manager().Queue()``
 (:class:`ManagerChannel`), the Dask executor a ``distributed.Queue`` on the scheduler
-(:class:`service.dask_executor.DaskQueueChannel`). A channel's ``sender`` is the
+(:class:`service.jobs.dask_executor.DaskQueueChannel`). A channel's ``sender`` is the
 picklable part that travels to workers inside a :class:`ProgressReporter`.
 """
 

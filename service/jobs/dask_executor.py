@@ -26,7 +26,7 @@ import uuid
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from service.executor import (
+from service.jobs.executor import (
     ExecutorUnavailableError,
     JobTimeoutError,
     Readiness,

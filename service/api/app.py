@@ -16,18 +16,18 @@ from typing import Any
 from fastapi import FastAPI, Security
 from fastapi.openapi.utils import get_openapi
 
-from service.auth import ApiKeyMiddleware, bearer_scheme
-from service.executor import build_executor
-from service.handlers import install_exception_handlers
-from service.limits import UploadLimitMiddleware
+from service.api.auth import ApiKeyMiddleware, bearer_scheme
+from service.api.handlers import install_exception_handlers
+from service.api.limits import UploadLimitMiddleware
+from service.api.routes import health, libraries, primitives, recordings, segmentations
+from service.api.routes import plots as plot_routes
+from service.api.routes.page import install_page
+from service.api.schemas import PrimitiveImport, Problem
+from service.jobs.executor import Executor
+from service.jobs.progress import ProgressHub
+from service.jobs.runner import JobRunner
+from service.jobs.seed import seed_default_libraries
 from service.problems import PROBLEM_MEDIA_TYPE
-from service.progress import ProgressHub
-from service.routes import health, libraries, primitives, recordings, segmentations
-from service.routes import plots as plot_routes
-from service.routes.page import install_page
-from service.runner import JobRunner
-from service.schemas import PrimitiveImport, Problem
-from service.seed import seed_default_libraries
 from service.settings import Settings
 from service.store import Store
 from service.version import VERSION
@@ -37,6 +37,22 @@ logger = logging.getLogger(__name__)
 DESCRIPTION = """Segment motion-capture recordings (CSV or MCAP) into Dynamic Movement
 Primitives (Meier, Theodorou & Schaal 2012), recognise each piece against a library of
 primitives and learn new ones. Errors are `application/problem+json` (RFC 9457)."""
+
+
+def build_executor(settings: Settings) -> Executor:
+    """The executor ``settings.executor`` names: the local pool or a Dask scheduler.
+
+    Blocks while connecting to a Dask scheduler; raises
+    :class:`~service.jobs.executor.ExecutorUnavailableError` if ``distributed`` is not
+    installed or the scheduler cannot be reached.
+    """
+    if settings.executor == "local":
+        from service.jobs.pool import WorkerPool
+
+        return WorkerPool(settings.workers)
+    from service.jobs.dask_executor import DaskExecutor
+
+    return DaskExecutor(settings.executor)
 
 
 @asynccontextmanager

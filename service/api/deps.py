@@ -6,8 +6,8 @@ from typing import Annotated, Any
 
 from fastapi import Depends, Form, Path, Query, Request
 
-from service.executor import Executor
-from service.runner import JobRunner
+from service.jobs.executor import Executor
+from service.jobs.runner import JobRunner
 from service.settings import Settings
 from service.store import LibraryRecord, Store
 

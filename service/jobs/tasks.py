@@ -54,7 +54,7 @@ def build_read_options(fields: dict[str, Any]) -> Any:
 
 
 def _check_dof(n_dof: int, expected: int | None, what: str) -> None:
-    from engine.errors import LibraryMismatchError
+    from engine import LibraryMismatchError
 
     if expected is not None and n_dof != expected:
         raise LibraryMismatchError(
@@ -148,7 +148,7 @@ def segment_recording(
     primitives : list of dict
         ``{"key": str(id), "parameters": Primitive.to_dict()}`` per library primitive.
     options : dict
-        Fields of :class:`engine.segmentation.result.SegmentOptions`.
+        Fields of :class:`engine.SegmentOptions`.
 
     Returns ``segments`` (with engine keys), ``learned`` (``[{"key", "parameters"}]``),
     ``n_samples``, ``sample_rate`` and ``warnings``.
@@ -156,8 +156,7 @@ def segment_recording(
 
     def work() -> Outcome:
         import engine
-        from engine.primitives.primitive import Primitive
-        from engine.segmentation.result import SegmentOptions
+        from engine import Primitive, SegmentOptions
         from service.ingest import read_trajectory
 
         segment_options = SegmentOptions(**options)

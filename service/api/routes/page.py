@@ -1,6 +1,6 @@
 """The browser page at ``/`` and its static files (HTML, one script, one stylesheet).
 
-Nothing is fetched from the internet: the files ship in ``service/static``. The page
+Nothing is fetched from the internet: the files ship in ``service/api/static``. The page
 and its files load without an API key (the auth middleware lets ``/`` and ``/static/``
 through) so the page can ask for one; every API call it makes carries the key.
 """

@@ -12,24 +12,24 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile, status
 
-from engine.segmentation.result import SegmentOptions
-from service import results
-from service.callbacks import check_callback_url
-from service.deps import Offset, PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep
-from service.job_documents import job_resource, summary_fields
-from service.problems import ApiProblem, ConflictProblem, InvalidInputProblem
-from service.routes import problem_responses
-from service.schemas import (
+from engine import SegmentOptions
+from service.api.deps import Offset, PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep
+from service.api.routes import problem_responses
+from service.api.schemas import (
     JobStatus,
     SegmentationAccepted,
     SegmentationList,
     SegmentationPublic,
     SegmentationSummary,
 )
+from service.api.uploads import read_upload, store_recording
+from service.jobs import results
+from service.jobs.callbacks import check_callback_url
+from service.jobs.documents import job_resource, summary_fields
+from service.problems import ApiProblem, ConflictProblem, InvalidInputProblem
 from service.store import LibraryRecord, RecordingRecord
 from service.store.jobs import IdempotencyConflictError
 from service.store.recordings import sha256_hex
-from service.uploads import read_upload, store_recording
 
 router = APIRouter(
     prefix="/segmentations", tags=["segmentations"], responses=problem_responses(401)
@@ -255,7 +255,7 @@ def get_segments_csv(id: str, store: StoreDep) -> Response:
 )
 async def get_annotated_mcap(id: str, store: StoreDep) -> Response:
     """Every schema, channel and message of the upload plus one JSON message per segment."""
-    from service.annotate import annotate_mcap
+    from service.outputs.annotate import annotate_mcap
 
     job = await asyncio.to_thread(store.jobs.get, id)
     result = results.finished_result(job)

@@ -1,6 +1,6 @@
 """A local process pool that survives a dead worker and stops calls past their time limit.
 
-:class:`WorkerPool` (the ``local`` :class:`service.executor.Executor`) holds one *slot*
+:class:`WorkerPool` (the ``local`` :class:`service.jobs.executor.Executor`) holds one *slot*
 per worker: a :class:`concurrent.futures.ProcessPoolExecutor` of exactly one spawned
 process, running one call at a time. A standard pool of N processes breaks as a whole
 when one worker dies (every pending future fails with :class:`BrokenProcessPool`); with
@@ -37,8 +37,8 @@ from multiprocessing.context import BaseContext
 from multiprocessing.process import BaseProcess
 from typing import Any, TypeVar
 
-from service.executor import JobTimeoutError, Readiness, WorkerCrashedError
-from service.progress import ManagerChannel, ProgressChannel
+from service.jobs.executor import JobTimeoutError, Readiness, WorkerCrashedError
+from service.jobs.progress import ManagerChannel, ProgressChannel
 
 __all__ = ["BLAS_THREAD_VARS", "JobTimeoutError", "WorkerCrashedError", "WorkerPool"]
 

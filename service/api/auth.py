@@ -16,7 +16,7 @@ import hmac
 from fastapi.security import HTTPBearer
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from service.limits import send_problem
+from service.api.limits import send_problem
 from service.problems import make_problem
 
 #: Declares the scheme in OpenAPI; enforcement is :class:`ApiKeyMiddleware`.

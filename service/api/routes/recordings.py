@@ -11,10 +11,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, File, Query, Response, UploadFile, status
 
-from service.deps import Offset, PoolDep, ReaderDep, SettingsDep, StoreDep
-from service.routes import problem_responses
-from service.schemas import RecordingList, RecordingPublic
-from service.uploads import read_upload, recording_document, store_recording
+from service.api.deps import Offset, PoolDep, ReaderDep, SettingsDep, StoreDep
+from service.api.routes import problem_responses
+from service.api.schemas import RecordingList, RecordingPublic
+from service.api.uploads import read_upload, recording_document, store_recording
 
 router = APIRouter(prefix="/recordings", tags=["recordings"], responses=problem_responses(401))
 

@@ -12,10 +12,10 @@ from typing import Any
 
 from fastapi import APIRouter, Response
 
-from service import plots
-from service.deps import LibraryDep, PrimitiveId, SettingsDep, StoreDep
+from service.api.deps import LibraryDep, PrimitiveId, SettingsDep, StoreDep
+from service.api.routes import problem_responses
+from service.outputs import plots
 from service.problems import ConflictProblem, problem_from_exception, raise_problem
-from service.routes import problem_responses
 from service.store import JobRecord, NotFoundError, Store
 
 router = APIRouter(tags=["plots"], responses=problem_responses(401, 404))

@@ -13,9 +13,9 @@ import sqlite3
 
 from fastapi import APIRouter, Request
 
-from service.executor import Executor
+from service.api.schemas import Health, Problem, Ready
+from service.jobs.executor import Executor
 from service.problems import ApiProblem
-from service.schemas import Health, Problem, Ready
 from service.store import Store
 from service.version import VERSION
 

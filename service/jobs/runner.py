@@ -8,7 +8,7 @@ limit is stopped and fails with ``job-timeout``; one whose worker died twice fai
 ``worker-crashed``. Workers get plain data (the recording's bytes and a snapshot of the
 library's primitives) and return plain results, which only this process writes to
 SQLite. A job that ends with a
-``callback_url`` is POSTed there in the background (:mod:`service.callbacks`).
+``callback_url`` is POSTed there in the background (:mod:`service.jobs.callbacks`).
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ import asyncio
 import contextlib
 import logging
 
-from service import tasks
-from service.callbacks import CallbackSender
-from service.executor import Executor, JobTimeoutError, WorkerCrashedError
-from service.job_documents import job_resource
+from service.jobs import tasks
+from service.jobs.callbacks import CallbackSender
+from service.jobs.documents import job_resource
+from service.jobs.executor import Executor, JobTimeoutError, WorkerCrashedError
+from service.jobs.progress import ProgressHub
 from service.problems import make_problem
-from service.progress import ProgressHub
 from service.store import NotFoundError, Store
 
 logger = logging.getLogger(__name__)

@@ -11,8 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, Field, ValidationError
 from starlette.datastructures import UploadFile
 
-from service import tasks
-from service.deps import (
+from service.api.deps import (
     LibraryDep,
     Offset,
     PoolDep,
@@ -21,11 +20,9 @@ from service.deps import (
     StoreDep,
     parse_columns,
 )
-from service.limits import MAX_TRAINING_FIELDS, MAX_TRAINING_FILES
-from service.pool import WorkerCrashedError
-from service.problems import ApiProblem, InvalidInputProblem, raise_problem
-from service.routes import problem_responses
-from service.schemas import (
+from service.api.limits import MAX_TRAINING_FIELDS, MAX_TRAINING_FILES
+from service.api.routes import problem_responses
+from service.api.schemas import (
     PrimitiveDetail,
     PrimitiveImport,
     PrimitiveList,
@@ -34,6 +31,9 @@ from service.schemas import (
     RolloutRequest,
     RolloutResponse,
 )
+from service.jobs import tasks
+from service.jobs.executor import WorkerCrashedError
+from service.problems import ApiProblem, InvalidInputProblem, raise_problem
 from service.store import LibraryRecord, PrimitiveRecord
 
 router = APIRouter(
@@ -150,7 +150,7 @@ async def create_primitive(
 
 
 async def _import(request: Request, library: LibraryRecord, store: StoreDep) -> PrimitiveRecord:
-    from engine.primitives.primitive import Primitive
+    from engine import Primitive
 
     try:
         body = PrimitiveImport.model_validate_json(await request.body())
@@ -250,7 +250,7 @@ def rollout_primitive(
 ) -> RolloutResponse:
     """The movement the primitive generates from ``start`` to ``goal`` in ``duration`` s."""
     import engine
-    from engine.primitives.primitive import Primitive
+    from engine import Primitive
 
     record = store.primitives.get(library.name, id)
     primitive = Primitive.from_dict(record.parameters, key=str(record.id))

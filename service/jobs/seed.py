@@ -13,9 +13,9 @@ import importlib.util
 import logging
 from typing import NamedTuple
 
-from service.executor import Executor
+from service.jobs.executor import Executor
+from service.jobs.tasks import Outcome, _guarded
 from service.store import ConflictError, Store
-from service.tasks import Outcome, _guarded
 
 logger = logging.getLogger(__name__)
 

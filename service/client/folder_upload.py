@@ -18,8 +18,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from service.client import ApiError, Client, file_sha256, idempotency_key, segment_options
-from service.upload_state import Progress, StateBook
+from service.client.api_client import (
+    ApiError,
+    Client,
+    file_sha256,
+    idempotency_key,
+    segment_options,
+)
+from service.client.upload_state import Progress, StateBook
 
 DEFAULT_PATTERNS = ("*.csv", "*.mcap")
 STATE_FILE = ".dmpseg-upload.json"
