@@ -23,12 +23,14 @@ from engine.primitives import (
     train_primitive,
 )
 from engine.segmentation import (
+    Recognition,
     Segment,
     SegmentationResult,
     SegmentOptions,
     candidate_points,
     cut_profile,
     dtw_distance,
+    recognise,
     reproduce_segment,
     segment,
 )
@@ -53,6 +55,7 @@ __all__ = [
     "LibraryMismatchError",
     "LinearGaussianModel",
     "Primitive",
+    "Recognition",
     "Segment",
     "SegmentOptions",
     "SegmentationResult",
@@ -67,6 +70,7 @@ __all__ = [
     "learn_primitive",
     "log_evidence",
     "piece_evidence",
+    "recognise",
     "reproduce_segment",
     "rollout",
     "rts_smoother",

@@ -3,7 +3,8 @@
 Candidate cuts at the minima of the speed profile (Step 1,
 :mod:`~engine.segmentation.candidates`, with the speed prior on cuts of
 :mod:`~engine.segmentation.cut_prior`), the greedy (the paper's) or global search over
-the matcher's piece scores (:mod:`~engine.segmentation.search`), the learning of pieces
+the matcher's piece scores (:mod:`~engine.segmentation.search`), whether a whole movement
+is already a primitive (:mod:`~engine.segmentation.recognition`), the learning of pieces
 that match nothing (Step 3) in :func:`segment` (:mod:`~engine.segmentation.pipeline`),
 its results (:mod:`~engine.segmentation.result`), the replay of a recognised segment
 (:mod:`~engine.segmentation.replay`) and the DTW baseline of Section 5.1
@@ -13,16 +14,19 @@ its results (:mod:`~engine.segmentation.result`), the replay of a recognised seg
 from engine.segmentation.candidates import candidate_points, cut_profile
 from engine.segmentation.dtw import dtw_distance
 from engine.segmentation.pipeline import segment
+from engine.segmentation.recognition import Recognition, recognise
 from engine.segmentation.replay import reproduce_segment
 from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
 
 __all__ = [
+    "Recognition",
     "Segment",
     "SegmentOptions",
     "SegmentationResult",
     "candidate_points",
     "cut_profile",
     "dtw_distance",
+    "recognise",
     "reproduce_segment",
     "segment",
 ]
