@@ -38,10 +38,10 @@ import numpy as np
 
 from benchmarks.real_data import REPO_ROOT, Recording, Row, Task
 from benchmarks.real_metrics import Outcome, Span, scored
-from service.client import FINISHED, ApiError, Client
+from service.client.api_client import FINISHED, ApiError, Client
 
 # The one import of the local-server helper (its module is about to move).
-from service.local_server import free_port, serve_command, stop, wait_healthy
+from service.client.local_server import free_port, serve_command, stop, wait_healthy
 
 SERVER_START_TIMEOUT_S = 300.0
 POLL_S = 0.05

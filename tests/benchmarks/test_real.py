@@ -31,7 +31,7 @@ from benchmarks.real_metrics import (
     merge_spans,
     score_recording,
 )
-from engine.result import Segment
+from engine import Segment
 
 
 def _spans(*items: tuple[float, float, str]) -> list[Span]:
