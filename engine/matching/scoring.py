@@ -226,7 +226,9 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
     # and extents along the samples, as per piece
     y2[:] = np.cumsum(yt * yt, axis=1).transpose(2, 1, 0)
     span = np.maximum.accumulate(yt, axis=1) - np.minimum.accumulate(yt, axis=1)
-    extent = np.maximum(span.max(axis=0), 1e-300)  # (n_max, n_s)
+    # a piece that does not move at all (a robot standing still) gets a tiny extent
+    # whose square stays a positive number (1e-300 squared is 0)
+    extent = np.maximum(span.max(axis=0), 1e-9 * scale)  # (n_max, n_s)
     for i, u in enumerate(uniq):
         if u.shape[0]:
             ext[i, : u.shape[0]] = extent[u - 1, i]
