@@ -31,17 +31,23 @@ def _add_reader_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--body", help="rigid body or marker to read")
     parser.add_argument("--columns", help="CSV position columns, comma-separated")
     parser.add_argument("--rate", type=float, help="resample to this rate (Hz)")
+    parser.add_argument("--max-gap", type=float, help="seconds: longer gaps refused or split")
+    parser.add_argument("--split", action="store_true", help="split at gaps longer than --max-gap")
+    parser.add_argument("--time-range", help="seconds from the first sample: START,END")
 
 
 def _reader(args: argparse.Namespace) -> dict[str, Any]:
-    from service.api.deps import parse_columns
+    from service.jobs.options import reader_options
 
-    return {
-        "topic": args.topic,
-        "body": args.body,
-        "columns": parse_columns(args.columns),
-        "rate": args.rate,
-    }
+    return reader_options(
+        topic=args.topic,
+        body=args.body,
+        columns=args.columns,
+        rate=args.rate,
+        max_gap=args.max_gap,
+        split=args.split,
+        time_range=args.time_range,
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,6 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     segment.add_argument("--search", choices=["greedy", "global"], default="global")
     segment.add_argument("--no-learn", action="store_true", help="do not learn new primitives")
     segment.add_argument("--threshold", type=float)
+    segment.add_argument("--min-duration", type=float, help="shortest piece, seconds")
+    segment.add_argument("--max-duration", type=float, help="longest piece, seconds")
     segment.add_argument("--json", action="store_true", help="print the result as JSON")
     segment.add_argument(
         "--plot", type=Path, help="also write the segmentation plot (.png, or .svg by suffix)"

@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 from service.jobs import tasks
+from service.jobs.options import segment_window
 from service.settings import Settings
 from service.store import Store
 
@@ -65,6 +66,7 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
                 "search": args.search,
                 "learn": (not args.no_learn) and args.method == "dmp",
                 "threshold": args.threshold,
+                **segment_window(args.min_duration, args.max_duration),
             },
         }
         job = store.jobs.create(library.name, recording.id, options)

@@ -5,8 +5,10 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from fastapi import Depends, Form, Path, Query, Request
+from fastapi.exceptions import RequestValidationError
 
 from service.jobs.executor import Executor
+from service.jobs.options import MAX_SECONDS, OptionError, reader_options
 from service.jobs.runner import JobRunner
 from service.settings import Settings
 from service.store import LibraryRecord, Store
@@ -56,11 +58,11 @@ def get_library(
 LibraryDep = Annotated[LibraryRecord, Depends(get_library)]
 
 
-def parse_columns(columns: str | None) -> list[str] | None:
-    """``"x, y"`` -> ``["x", "y"]``; ``None`` or blank -> ``None``."""
-    if columns is None or not columns.strip():
-        return None
-    return [c.strip() for c in columns.split(",") if c.strip()]
+def option_error(exc: OptionError) -> RequestValidationError:
+    """A bad form field as the framework's own validation error (422 naming the field)."""
+    return RequestValidationError(
+        [{"loc": ("body", exc.field), "msg": exc.message, "type": "value_error"}]
+    )
 
 
 def reader_fields(
@@ -72,14 +74,35 @@ def reader_fields(
     rate: Annotated[
         float | None, Form(gt=0, le=100_000, description="Resample to this rate (Hz)")
     ] = None,
+    max_gap: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=MAX_SECONDS,
+            description="Seconds: longer gaps are refused (or split); shorter ones filled",
+        ),
+    ] = None,
+    split: Annotated[
+        bool | None, Form(description="Split at gaps longer than max_gap instead of refusing")
+    ] = None,
+    time_range: Annotated[
+        str | None,
+        Form(description="Seconds from the first sample, 'start,end'", examples=["2.5,10"]),
+    ] = None,
 ) -> dict[str, Any]:
     """The reader fields of a multipart upload as plain ``ReadOptions`` keyword values."""
-    return {
-        "topic": topic or None,
-        "body": body or None,
-        "columns": parse_columns(columns),
-        "rate": rate,
-    }
+    try:
+        return reader_options(
+            topic=topic,
+            body=body,
+            columns=columns,
+            rate=rate,
+            max_gap=max_gap,
+            split=split,
+            time_range=time_range,
+        )
+    except OptionError as exc:
+        raise option_error(exc) from exc
 
 
 ReaderDep = Annotated[dict[str, Any], Depends(reader_fields)]

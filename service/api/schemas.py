@@ -226,6 +226,15 @@ class StreamPublic(BaseModel):
     channels: list[str] = []
 
 
+class SelectedPublic(BaseModel):
+    """The stream the reader fields of the upload chose, as read (resampled, gaps handled)."""
+
+    dof: int
+    n_samples: int = Field(description="Samples after resampling, over every part")
+    sample_rate: float
+    parts: int = Field(default=1, description="Gap-free parts (more than 1 with split)")
+
+
 class RecordingPublic(BaseModel):
     """An uploaded recording and what the readers found in it."""
 
@@ -261,6 +270,10 @@ class RecordingPublic(BaseModel):
     created_at: str
     streams: list[StreamPublic]
     warnings: list[str]
+    selected: SelectedPublic | None = Field(
+        default=None,
+        description="The stream the upload's reader fields chose (null when none was chosen)",
+    )
 
 
 # --- segmentations ---------------------------------------------------------------------

@@ -9,6 +9,7 @@ from fastapi import UploadFile
 
 from service.jobs import tasks
 from service.jobs.executor import Executor, WorkerCrashedError
+from service.jobs.options import READER_CHOICES
 from service.problems import InvalidInputProblem, raise_problem
 from service.store import RecordingRecord, Store
 from service.store.recordings import sha256_hex
@@ -55,7 +56,7 @@ async def store_recording(
     stream other than the stored choice (the choice is checked at once, 422 if bad).
     """
     known = await asyncio.to_thread(store.recordings.find, sha256_hex(data))
-    chose = any(reader.get(k) for k in ("topic", "body", "columns"))
+    chose = any(reader.get(k) for k in READER_CHOICES)
     if known is not None and (not chose or known.info.get("reader") == reader):
         return known, False
     outcome = await _inspect(data, reader, pool=pool, max_bytes=max_bytes)
@@ -96,4 +97,5 @@ def recording_document(record: RecordingRecord) -> dict[str, Any]:
         "created_at": record.created_at,
         "streams": record.info.get("streams", []),
         "warnings": record.info.get("warnings", []),
+        "selected": record.info.get("selected"),
     }

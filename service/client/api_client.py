@@ -58,6 +58,10 @@ def idempotency_key(sha256: str, library: str, options: dict[str, Any]) -> str:
     return "dmpseg-" + hashlib.sha256(canonical.encode()).hexdigest()[:48]
 
 
+#: The reader fields of an upload and a job (the server's ``service.ingest.ReadOptions``).
+READER_FIELDS = ("topic", "body", "columns", "rate", "max_gap", "split", "time_range")
+
+
 def segment_options(
     *,
     method: str = "dmp",
@@ -201,13 +205,14 @@ class Client:
     ) -> dict[str, Any]:
         """Upload ``path`` (unless stored) and queue one job for it, at most once ever.
 
-        ``options``: ``method``, ``search``, ``learn``, ``threshold`` and the reader
-        fields ``topic``, ``body``, ``columns``, ``rate``. Returns ``{"id", "status"}``.
+        ``options``: ``method``, ``search``, ``learn``, ``threshold``, ``min_duration``,
+        ``max_duration`` and the reader fields :data:`READER_FIELDS`. Returns
+        ``{"id", "status"}``.
         """
         path = Path(path)
         fields = segment_options(**options)
         key = idempotency_key(file_sha256(path), library, {**fields, "callback_url": callback_url})
-        reader = {k: fields[k] for k in ("topic", "body", "columns", "rate") if k in fields}
+        reader = {k: fields[k] for k in READER_FIELDS if k in fields}
         recording = self.upload_recording(path, **reader)
         return self.create_segmentation(
             recording["id"], library, idempotency_key=key, callback_url=callback_url, **options

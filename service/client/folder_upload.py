@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from service.client.api_client import (
+    READER_FIELDS,
     ApiError,
     Client,
     file_sha256,
@@ -78,6 +79,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--body", help="rigid body or marker to read")
     parser.add_argument("--columns", help="CSV position columns, comma-separated")
     parser.add_argument("--rate", type=float, help="resample to this rate (Hz)")
+    add_window_arguments(parser)
+
+
+def add_window_arguments(parser: argparse.ArgumentParser) -> None:
+    """The gap, time range and segment window flags of ``dmpseg upload``."""
+    parser.add_argument("--max-gap", type=float, help="seconds: longer gaps refused or split")
+    parser.add_argument("--split", action="store_true", help="split at gaps longer than --max-gap")
+    parser.add_argument("--time-range", help="seconds from the first sample: START,END")
+    parser.add_argument("--min-duration", type=float, help="shortest piece, seconds")
+    parser.add_argument("--max-duration", type=float, help="longest piece, seconds")
 
 
 def collect(paths: list[Path], patterns: tuple[str, ...]) -> list[tuple[Path, Path | None]]:
@@ -131,6 +142,11 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         body=args.body,
         columns=args.columns,
         rate=args.rate,
+        max_gap=args.max_gap,
+        split=True if args.split else None,
+        time_range=args.time_range,
+        min_duration=args.min_duration,
+        max_duration=args.max_duration,
     )
 
 
@@ -192,11 +208,7 @@ class Uploader:
         """The job for this file and options: found by its key, else created once."""
         recording = self.client.find_recording(sha)
         if recording is None:
-            reader = {
-                k: self.options[k]
-                for k in ("topic", "body", "columns", "rate")
-                if k in self.options
-            }
+            reader = {k: self.options[k] for k in READER_FIELDS if k in self.options}
             recording = self.client.upload_recording(item.path, **reader)
         self.progress.uploaded()
         accepted = self.client.create_segmentation(

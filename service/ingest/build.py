@@ -182,9 +182,11 @@ def _gap_error(name: str, gaps: list[tuple[int, int]], t0: int, max_gap: float) 
     rel = [((a - t0) / 1e9, (b - t0) / 1e9) for a, b in gaps]
     shown = ", ".join(f"{a:.3f}..{b:.3f} s" for a, b in rel[:10])
     more = f" and {len(rel) - 10} more" if len(rel) > 10 else ""
+    longest = max(b - a for a, b in rel)
     return GapTooLongError(
         f"{name}: {len(rel)} gap(s) longer than max_gap={max_gap:g} s at {shown}{more} "
-        "(seconds from the first sample); raise max_gap or pass split=True",
+        f"(seconds from the first sample); set max_gap (seconds) above {longest:.3f} "
+        "or split=true",
         rel,
     )
 

@@ -54,6 +54,22 @@ class SegmentPublic(BaseModel):
     goal: list[float]
 
 
+class PartPublic(BaseModel):
+    """A gap-free part of the recording: samples ``start`` to ``end`` (one past the last)."""
+
+    start: int
+    end: int
+    t_start: float = Field(description="Time of the first sample, s from sample 0")
+    t_end: float = Field(description="Time of the last sample, s from sample 0")
+
+
+class GapPublic(BaseModel):
+    """A gap between two parts (longer than ``max_gap``, read with ``split``)."""
+
+    t_start: float = Field(description="Last sample before the gap, s from sample 0")
+    t_end: float = Field(description="First sample after the gap, s from sample 0")
+
+
 class SegmentationResultPublic(BaseModel):
     """Segments sorted and covering the recording, and the primitives learned."""
 
@@ -65,6 +81,13 @@ class SegmentationResultPublic(BaseModel):
         default=None, description="Time of sample 0 in the recording's clock, in nanoseconds"
     )
     warnings: list[str]
+    parts: list[PartPublic] = Field(
+        default_factory=list,
+        description="Gap-free parts segmented one by one (one part unless split)",
+    )
+    gaps: list[GapPublic] = Field(
+        default_factory=list, description="Gaps between the parts; no segment spans one"
+    )
 
 
 class SegmentationSummary(BaseModel):

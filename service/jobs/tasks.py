@@ -65,23 +65,27 @@ def _check_dof(n_dof: int, expected: int | None, what: str) -> None:
 def inspect_recording(data: bytes, reader: dict[str, Any]) -> Outcome:
     """What the readers find in a recording: format, streams, warnings.
 
-    When the reader fields choose a stream (``topic``, ``body`` or ``columns``) the
-    chosen stream is also read, so a bad choice fails now; its shape is ``selected``.
+    When the reader fields choose a stream (``topic``, ``body`` or ``columns``), or
+    set ``max_gap``, ``split`` or ``time_range`` on a recording of one stream, the
+    stream is also read, so a bad choice fails now; its shape is ``selected``.
     """
 
     def work() -> Outcome:
         from service.ingest import inspect_recording as inspect
-        from service.ingest import read_trajectory
+        from service.ingest import read_trajectories
+        from service.jobs.options import READER_CHOICES
 
         options = build_read_options(reader)
         info = inspect(data, options)
         selected = None
-        if any(reader.get(k) for k in ("topic", "body", "columns")):
-            trajectory = read_trajectory(data, options)
+        chose = [k for k in READER_CHOICES if reader.get(k)]
+        if chose and (len(info.streams) == 1 or set(chose) & {"topic", "body", "columns"}):
+            parts = read_trajectories(data, options)
             selected = {
-                "dof": trajectory.n_dof,
-                "n_samples": trajectory.n_samples,
-                "sample_rate": float(trajectory.sample_rate),
+                "dof": parts[0].n_dof,
+                "n_samples": sum(p.n_samples for p in parts),
+                "sample_rate": float(parts[0].sample_rate),
+                "parts": len(parts),
             }
         return {
             "selected": selected,
@@ -155,24 +159,67 @@ def segment_recording(
     """
 
     def work() -> Outcome:
-        import engine
-        from engine import Primitive, SegmentOptions
-        from service.ingest import read_trajectory
+        from engine import Primitive
+        from service.ingest import read_trajectories
 
-        segment_options = SegmentOptions(**options)
-        trajectory = read_trajectory(data, build_read_options(reader))
-        _check_dof(trajectory.n_dof, dof, "the recording")
+        trajectories = read_trajectories(data, build_read_options(reader))
+        _check_dof(trajectories[0].n_dof, dof, "the recording")
         library = [Primitive.from_dict(p["parameters"], key=p["key"]) for p in primitives]
-        result = engine.segment(
-            trajectory.positions, trajectory.dt, library, segment_options, progress=progress
-        )
-        return {
-            "segments": [s.to_dict() for s in result.segments],
-            "learned": [{"key": p.key, "parameters": p.to_dict()} for p in result.learned],
-            "n_samples": int(result.n_samples),
-            "sample_rate": float(trajectory.sample_rate),
-            "t0_ns": int(trajectory.timestamps_ns[0]) if trajectory.n_samples else None,
-            "warnings": list(trajectory.warnings),
-        }
+        return _segment_parts(trajectories, library, options, progress)
 
     return _guarded(work)
+
+
+def _segment_parts(
+    trajectories: Any,
+    library: list[Any],
+    options: dict[str, Any],
+    progress: Callable[[float], None] | None,
+) -> Outcome:
+    """``engine.segment`` on each gap-free part, in the whole recording's time base.
+
+    A primitive learned in one part joins the library of the parts after it, so a new
+    movement that recurs after a gap is recognised there.
+    """
+    import engine
+    from engine import SegmentOptions
+    from service.jobs.parts import part_progress, place, shifted_segment
+
+    segment_options = SegmentOptions(**options)
+    parts = place(trajectories)
+    segments: list[dict[str, Any]] = []
+    learned: list[Any] = []
+    total = sum(parts.lengths)
+    done = 0
+    for index, (trajectory, offset) in enumerate(zip(trajectories, parts.offsets, strict=True)):
+        result = engine.segment(
+            trajectory.positions,
+            trajectory.dt,
+            [*library, *learned],
+            segment_options,
+            progress=part_progress(progress, done, trajectory.n_samples, total),
+        )
+        done += trajectory.n_samples
+        # the engine keys a run's new primitives new-1, new-2...: with several parts
+        # each part's are renamed so that they differ from the earlier parts' ones
+        keys = {
+            p.key: p.key if len(trajectories) == 1 else f"part{index + 1}-{p.key}"
+            for p in result.learned
+        }
+        learned.extend(p.with_(key=keys[p.key]) for p in result.learned)
+        for segment in result.segments:
+            moved = shifted_segment(segment.to_dict(), offset, parts.dt)
+            moved["primitive_key"] = keys.get(moved["primitive_key"], moved["primitive_key"])
+            segments.append(moved)
+    part_docs, gap_docs = parts.documents()
+    warnings = [w for t in trajectories for w in t.warnings]
+    return {
+        "segments": segments,
+        "learned": [{"key": p.key, "parameters": p.to_dict()} for p in learned],
+        "n_samples": parts.n_samples,
+        "sample_rate": float(trajectories[0].sample_rate),
+        "t0_ns": int(trajectories[0].timestamps_ns[0]),
+        "warnings": list(dict.fromkeys(warnings)),
+        "parts": part_docs,
+        "gaps": gap_docs,
+    }

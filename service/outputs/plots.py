@@ -284,18 +284,25 @@ def segmentation_image(
     :func:`engine.candidate_points` (the engine's own rule, on the same positions).
     """
     import engine
-    from service.ingest import read_trajectory
+    from service.ingest import read_trajectories
+    from service.jobs.parts import joined_positions, place
     from service.jobs.tasks import build_read_options
 
-    trajectory = read_trajectory(data, build_read_options(dict(reader)))
-    positions = np.asarray(trajectory.positions, dtype=float)
+    pieces = read_trajectories(data, build_read_options(dict(reader)))
+    trajectory = pieces[0]
+    parts = place(pieces)
+    positions = joined_positions(pieces, parts)  # NaN in the gaps between split parts
     dt = 1.0 / float(result.get("sample_rate") or trajectory.sample_rate)
+    candidates = [
+        engine.candidate_points(piece.positions, dt) + offset
+        for piece, offset in zip(pieces, parts.offsets, strict=True)
+    ]
     segments = renamed(result.get("segments", []), names or {})
     plot = segmentation_figure(
         positions,
         dt,
         segments,
-        candidates=engine.candidate_points(positions, dt),
+        candidates=np.concatenate(candidates),
         channels=trajectory.channels,
         units=trajectory.units,
         title=title,

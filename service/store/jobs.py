@@ -233,4 +233,6 @@ def _result_document(
         "sample_rate": float(outcome["sample_rate"]),
         "t0_ns": outcome.get("t0_ns"),
         "warnings": list(outcome.get("warnings", [])),
+        "parts": outcome.get("parts", []),
+        "gaps": outcome.get("gaps", []),
     }

@@ -81,3 +81,46 @@ def test_segment_stores_a_job_and_prints_json(
     store = Store(Path(db))
     assert store.jobs.get(result["id"]).status == "succeeded"
     store.close()
+
+
+@pytest.mark.usefixtures("needs_engine")
+def test_segment_split_and_window_flags_reach_the_job(
+    tmp_path: Path, drawing_csv: bytes, capsys: pytest.CaptureFixture
+) -> None:
+    """--split --max-gap gives two parts; --min/--max-duration are stored in the job."""
+    from tests.service.test_reader_fields import gapped_csv
+
+    db = str(tmp_path / "db.sqlite3")
+    seq = tmp_path / "gap.csv"
+    seq.write_bytes(gapped_csv(1.0))
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    capsys.readouterr()
+    argv = ["segment", str(seq), "--library", "draw", "--json", "--db", db, "--split"]
+    argv += ["--max-gap", "0.5", "--min-duration", "0.4", "--max-duration", "2.5"]
+    assert main(argv) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert len(result["parts"]) == 2 and len(result["gaps"]) == 1
+    store = Store(Path(db))
+    options = store.jobs.get(result["id"]).options
+    store.close()
+    assert options["segment"]["min_duration"] == 0.4
+    assert options["segment"]["max_duration"] == 2.5
+    assert options["reader"]["split"] is True and options["reader"]["max_gap"] == 0.5
+
+
+def test_bad_window_and_time_range_flags_name_the_option(
+    tmp_path: Path, drawing_csv: bytes, capsys: pytest.CaptureFixture
+) -> None:
+    """A time range or window the CLI cannot use exits 1 naming the option."""
+    db = str(tmp_path / "db.sqlite3")
+    seq = tmp_path / "seq.csv"
+    seq.write_bytes(drawing_csv)
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    base = ["segment", str(seq), "--library", "draw", "--db", db]
+    assert main([*base, "--time-range", "3,1"]) == 1
+    assert "time_range" in capsys.readouterr().err
+    assert main([*base, "--min-duration", "2", "--max-duration", "1"]) == 1
+    assert "max_duration" in capsys.readouterr().err
+    train = ["library", "train", "draw", "--primitive", "p", str(seq), "--db", db]
+    assert main([*train, "--time-range", "x"]) == 1
+    assert "time_range" in capsys.readouterr().err

@@ -214,3 +214,21 @@ def test_client_retries_connection_errors_then_reports_them() -> None:
     with client, pytest.raises(ApiError) as error:
         client.health()
     assert len(attempts) == 4 and error.value.title == "Connection failed"
+
+
+def test_upload_flags_split_the_gap_and_set_the_window(server: str, tmp_path: Path) -> None:
+    """--split --max-gap --time-range --max-duration reach the job: two parts, the window kept."""
+    from tests.service.test_reader_fields import gapped_csv
+
+    folder = tmp_path / "gaps"
+    folder.mkdir()
+    (folder / "gap.csv").write_bytes(gapped_csv(1.0))
+    flags = ["--split", "--max-gap", "0.5", "--time-range", "0,60", "--max-duration", "2.5"]
+    done = subprocess.run(
+        _command(server, str(folder), *flags), cwd=ROOT, env=_env(), capture_output=True
+    )
+    assert done.returncode == 0, done.stderr.decode()
+    job = json.loads((folder / "gap.dmpseg.json").read_text())
+    assert len(job["result"]["parts"]) == 2 and len(job["result"]["gaps"]) == 1
+    lengths = [s["t_end"] - s["t_start"] for s in job["result"]["segments"]]
+    assert max(lengths) <= 2.5 * 1.2

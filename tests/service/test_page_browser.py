@@ -260,3 +260,29 @@ def test_upload_segment_rename_and_screenshot(page: Any, api: httpx.Client, tmp_
     width, height = png_size(shot.read_bytes())
     assert width == 1400 and height > 1000
     assert shot.stat().st_size > 50_000
+
+
+def test_reading_fields_split_a_gap_and_bound_the_pieces(
+    page: Any, api: httpx.Client, tmp_path: Path
+) -> None:
+    """With max gap, split and a longest piece set on the page, a recording with a 1 s
+    hole segments in two parts (shown under the result) and the job kept the window."""
+    from tests.service.test_reader_fields import gapped_csv
+
+    total = api.get("/libraries/drawing-2d/primitives").json()["total"]
+    _select_library(page, "drawing-2d", total)
+    recording = tmp_path / "gap.csv"
+    recording.write_bytes(gapped_csv(1.0))
+    page.click("#reading summary")
+    page.fill("#max-gap", "0.5")
+    page.check("#split")
+    page.fill("#max-duration", "2.5")
+    page.set_input_files("#recording-file", str(recording))
+    page.wait_for_selector("#segment-button:not([disabled])")
+    page.click("#segment-button")
+    page.wait_for_selector("#parts:not([hidden])", timeout=JOB_TIMEOUT_MS)
+    assert page.inner_text("#parts").startswith("2 parts")
+    job_id = api.get("/segmentations", params={"limit": 1}).json()["items"][0]["id"]
+    result = api.get(f"/segmentations/{job_id}").json()["result"]
+    assert len(result["gaps"]) == 1
+    assert max(s["t_end"] - s["t_start"] for s in result["segments"]) <= 2.5 * 1.2

@@ -18,7 +18,7 @@ from service.api.deps import (
     PrimitiveId,
     SettingsDep,
     StoreDep,
-    parse_columns,
+    option_error,
 )
 from service.api.limits import MAX_TRAINING_FIELDS, MAX_TRAINING_FILES
 from service.api.routes import problem_responses
@@ -33,6 +33,7 @@ from service.api.schemas import (
 )
 from service.jobs import tasks
 from service.jobs.executor import WorkerCrashedError
+from service.jobs.options import MAX_SECONDS, OptionError, reader_options
 from service.problems import ApiProblem, InvalidInputProblem, raise_problem
 from service.store import LibraryRecord, PrimitiveRecord
 
@@ -52,6 +53,9 @@ class TrainingForm(BaseModel):
     body: str | None = None
     columns: str | None = None
     rate: float | None = Field(default=None, gt=0, le=100_000)
+    max_gap: float | None = Field(default=None, ge=0, le=MAX_SECONDS)
+    split: bool | None = None
+    time_range: str | None = None
 
 
 def summary_document(record: PrimitiveRecord) -> PrimitivePublic:
@@ -106,6 +110,9 @@ _CREATE_BODY: dict[str, Any] = {
                         "body": {"type": "string"},
                         "columns": {"type": "string", "description": "comma-separated"},
                         "rate": {"type": "number"},
+                        "max_gap": {"type": "number", "description": "seconds"},
+                        "split": {"type": "boolean"},
+                        "time_range": {"type": "string", "description": "seconds 'start,end'"},
                     },
                 }
             },
@@ -181,13 +188,11 @@ async def _train(
             title="No demonstrations",
         )
     uploads = [(f.filename or f"demonstration-{i}", await f.read()) for i, f in enumerate(files)]
-    reader = {
-        "topic": parsed.topic or None,
-        "body": parsed.body or None,
-        "columns": parse_columns(parsed.columns),
-        "rate": parsed.rate,
-        "max_bytes": max_bytes,
-    }
+    try:
+        chosen = reader_options(**parsed.model_dump(exclude={"name", "n_basis"}))
+    except OptionError as exc:
+        raise option_error(exc) from exc
+    reader = {**chosen, "max_bytes": max_bytes}
     try:
         outcome = await pool.run(
             tasks.train_from_files, uploads, reader, parsed.name, parsed.n_basis, library.dof

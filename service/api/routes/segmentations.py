@@ -13,7 +13,15 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, File, Form, Header, Query, Response, UploadFile, status
 
 from engine import SegmentOptions
-from service.api.deps import Offset, PoolDep, ReaderDep, RunnerDep, SettingsDep, StoreDep
+from service.api.deps import (
+    Offset,
+    PoolDep,
+    ReaderDep,
+    RunnerDep,
+    SettingsDep,
+    StoreDep,
+    option_error,
+)
 from service.api.routes import problem_responses
 from service.api.schemas import (
     JobStatus,
@@ -26,6 +34,13 @@ from service.api.uploads import read_upload, store_recording
 from service.jobs import results
 from service.jobs.callbacks import check_callback_url
 from service.jobs.documents import job_resource, summary_fields
+from service.jobs.options import (
+    MAX_SECONDS,
+    READER_CHOICES,
+    OptionError,
+    segment_window,
+    stored_reader,
+)
 from service.problems import ApiProblem, ConflictProblem, InvalidInputProblem
 from service.store import LibraryRecord, RecordingRecord
 from service.store.jobs import IdempotencyConflictError
@@ -59,6 +74,14 @@ async def create_segmentation(
         bool | None, Form(description="Learn unknown pieces (default: true for dmp, false for dtw)")
     ] = None,
     threshold: Annotated[float | None, Form(description="Match threshold l_min")] = None,
+    min_duration: Annotated[
+        float | None,
+        Form(gt=0, le=MAX_SECONDS, description="Shortest piece, seconds (default: the engine's)"),
+    ] = None,
+    max_duration: Annotated[
+        float | None,
+        Form(gt=0, le=MAX_SECONDS, description="Longest piece, seconds (default: the engine's)"),
+    ] = None,
     callback_url: Annotated[
         str | None, Form(description="http(s) URL POSTed the job, signed, when it ends")
     ] = None,
@@ -76,17 +99,23 @@ async def create_segmentation(
         )
     key = _check_key(idempotency_key)
     callback = check_callback_url(callback_url, settings.callback_secret)
+    try:
+        window = segment_window(min_duration, max_duration)
+    except OptionError as exc:
+        raise option_error(exc) from exc
     segment = SegmentOptions(
         method=method,
         search=search,
         learn=(method == "dmp") if learn is None else learn,
         threshold=threshold,
+        **window,
     )
     segment_fields = {
         "method": segment.method,
         "search": segment.search,
         "learn": segment.learn,
         "threshold": segment.threshold,
+        **window,
     }
     data = await read_upload(file, "file") if file is not None else None
     if data is not None:
@@ -109,8 +138,7 @@ async def create_segmentation(
         fields = reader
     else:
         record = await asyncio.to_thread(store.recordings.get, recording)
-        stored = record.info.get("reader", {})
-        fields = {k: reader.get(k) if reader.get(k) is not None else stored.get(k) for k in reader}
+        fields = stored_reader(reader, record.info.get("reader", {}))
     _check_streams(record, lib, fields)
     options = {"reader": fields, "segment": segment_fields}
     if key is None:
@@ -183,7 +211,7 @@ def _check_streams(record: RecordingRecord, library: LibraryRecord, reader: dict
     """Refuse at once a recording whose chosen (or only) stream has the wrong number of DOF."""
     streams = record.info.get("streams", [])
     selected = record.info.get("selected")
-    chose = any(reader.get(k) for k in ("topic", "body", "columns"))
+    chose = any(reader.get(k) for k in READER_CHOICES)
     if selected and chose and reader == record.info.get("reader"):
         dof, what = selected["dof"], "the chosen stream"
     elif len(streams) == 1 and not chose:

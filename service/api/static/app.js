@@ -163,9 +163,23 @@ async function deletePrimitive(p) {
   await loadPrimitives();
 }
 
+// The reading fields (max_gap, split, time_range) and, for a job, the segment window.
+function appendReading(form, withWindow) {
+  const value = (id) => $(id).value.trim();
+  if (value("max-gap")) form.append("max_gap", value("max-gap"));
+  if ($("split").checked) form.append("split", "true");
+  if (value("range-start") || value("range-end")) {
+    form.append("time_range", `${value("range-start") || 0},${value("range-end")}`);
+  }
+  if (!withWindow) return;
+  if (value("min-duration")) form.append("min_duration", value("min-duration"));
+  if (value("max-duration")) form.append("max_duration", value("max-duration"));
+}
+
 async function addPrimitive() {
   const form = new FormData();
   form.append("name", $("primitive-name").value.trim());
+  appendReading(form, false);
   for (const file of $("demonstrations").files) form.append("demonstrations", file);
   await getJson(`/libraries/${encodeURIComponent(library())}/primitives`, { method: "POST", body: form });
   $("add-primitive").reset();
@@ -209,6 +223,7 @@ async function segment() {
   form.append("method", $("method").value);
   form.append("search", $("search").value);
   form.append("learn", $("learn").checked ? "true" : "false");
+  appendReading(form, true);
   if ((state.recording.streams || []).length > 1) {
     form.append(state.recording.format === "mcap" ? "topic" : "body", $("stream").value);
   }
@@ -249,6 +264,11 @@ async function showResult() {
   const result = job.result;
   $("result").hidden = false;
   $("result-id").textContent = `${job.id.slice(0, 8)} · ${job.library} v${job.library_version}`;
+  const gaps = result.gaps || [];
+  $("parts").hidden = gaps.length === 0;
+  $("parts").textContent =
+    `${(result.parts || []).length} parts segmented one by one; gaps at ` +
+    gaps.map((g) => `${g.t_start.toFixed(2)}–${g.t_end.toFixed(2)} s`).join(", ");
   $("segments").tBodies[0].replaceChildren(
     ...result.segments.map((seg, i) =>
       el("tr", {}, [
