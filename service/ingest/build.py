@@ -232,7 +232,9 @@ def _to_trajectory(
             "by linear interpolation"
         )
     factor = metres_per_unit(raw.source_units) if raw.source_units else None
-    positions = uniform.positions * factor if factor is not None else uniform.positions
+    positions = uniform.positions  # a new array: scaled in place, no second copy
+    if factor is not None:
+        positions *= factor
     return Trajectory(
         timestamps_ns=uniform.times_ns,
         positions=positions,

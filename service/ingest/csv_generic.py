@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
+from service.ingest.block import Block, data_block
 from service.ingest.errors import (
     EmptyFileError,
     MalformedFileError,
@@ -16,7 +18,7 @@ from service.ingest.errors import (
 )
 from service.ingest.options import ReadOptions
 from service.ingest.table import Table
-from service.ingest.text import parse_number, parse_table, sniff_delimiter, split_cells
+from service.ingest.text import parse_number, sniff_delimiter, split_cells
 from service.ingest.timebase import to_int_ns
 from service.ingest.units import metres_per_unit, normalize_unit
 
@@ -32,7 +34,7 @@ _NS_PER["ns"] = 1.0
 _MIN_ROWS = 2
 
 
-def read_generic_csv(lines: list[str], options: ReadOptions) -> Table:
+def read_generic_csv(lines: Sequence[str], options: ReadOptions) -> Table:
     """Parse a delimited table into a single-group :class:`Table` named ``"csv"``.
 
     Parameters
@@ -48,32 +50,30 @@ def read_generic_csv(lines: list[str], options: ReadOptions) -> Table:
         No time column and no ``rate``.
     NonNumericError, NonFiniteError, TooShortError, MalformedFileError
     """
-    numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip()]
-    if not numbered:
+    first = next((i for i, ln in enumerate(lines) if ln.strip()), None)
+    if first is None:
         raise EmptyFileError("the table has no non-empty line")
-    delimiter = sniff_delimiter([ln for _, ln in numbered])
-    rows = [split_cells(ln, delimiter) for _, ln in numbered]
-    line_nos = [n for n, _ in numbered]
-    header = _header(rows[0])
-    if header is not None:
-        rows, line_nos = rows[1:], line_nos[1:]
-    if len(rows) < _MIN_ROWS:
-        raise TooShortError(f"{len(rows)} data row(s); a recording needs many more")
-    width = max(len(r) for r in rows)
+    head = _head_lines(lines, first)
+    delimiter = sniff_delimiter(head)
+    header = _header(split_cells(lines[first], delimiter))
+    start = first + 1 if header is not None else first
+    decimal_comma = delimiter == ";" and _uses_decimal_comma(
+        [split_cells(ln, delimiter) for ln in head[1 if header is not None else 0 :]][:50]
+    )
+    block = data_block(lines, start, delimiter, skip="whitespace", decimal_comma=decimal_comma)
+    if len(block) < _MIN_ROWS:
+        raise TooShortError(f"{len(block)} data row(s); a recording needs many more")
+    width = block.width
     names = _column_names(header, width)
-    decimal_comma = delimiter == ";" and _uses_decimal_comma(rows)
-    time_col, ns_per_unit = _time_column(names, rows, header is not None, options)
-    frame_col = _frame_column(names, rows, time_col, header is not None, options)
+    time_col, ns_per_unit = _time_column(names, block, header is not None, options)
+    frame_col = _frame_column(names, block, time_col, header is not None, options)
     channel_cols = [c for c in range(width) if c not in (time_col, frame_col)]
-    channel_cols = [c for c in channel_cols if _column_has_cells(rows, c) or header is not None]
+    channel_cols = [c for c in channel_cols if block.has_cells(c) or header is not None]
     if not channel_cols:
         raise MalformedFileError("no channel columns besides time")
-    values = parse_table(
-        rows, line_nos, channel_cols, [names[c] for c in channel_cols], decimal_comma=decimal_comma
-    )
-    times_ns = _times(
-        rows, line_nos, names, time_col, frame_col, ns_per_unit, options, decimal_comma
-    )
+    values = block.values(channel_cols, [names[c] for c in channel_cols])
+    times_ns = _times(block, names, time_col, frame_col, ns_per_unit, options)
+    line_nos = block.line_nos
     values, units = _units(values, [names[c] for c in channel_cols])
     columns = tuple(_strip_unit(names[c]) for c in channel_cols)
     return Table(
@@ -85,6 +85,17 @@ def read_generic_csv(lines: list[str], options: ReadOptions) -> Table:
         nominal_rate=options.rate if time_col is None else None,
         lines=np.asarray(line_nos, dtype=np.int64),
     )
+
+
+def _head_lines(lines: Sequence[str], first: int, n: int = 51) -> list[str]:
+    """The first ``n`` non-blank lines from ``first`` on (the header and 50 rows)."""
+    head: list[str] = []
+    for i in range(first, len(lines)):
+        if lines[i].strip():
+            head.append(lines[i])
+            if len(head) == n:
+                break
+    return head
 
 
 def _is_number(cell: str) -> bool:
@@ -113,19 +124,8 @@ def _uses_decimal_comma(rows: list[list[str]]) -> bool:
     return any("," in c for c in cells) and not any("." in c for c in cells)
 
 
-def _column_has_cells(rows: list[list[str]], col: int) -> bool:
-    return any(col < len(r) and r[col] for r in rows)
-
-
-def _first_column(rows: list[list[str]]) -> NDArray[np.float64] | None:
-    try:
-        return np.array([parse_number(r[0].replace(",", ".")) for r in rows], dtype=np.float64)
-    except ValueError:
-        return None
-
-
 def _time_column(
-    names: list[str], rows: list[list[str]], has_header: bool, options: ReadOptions
+    names: list[str], block: Block, has_header: bool, options: ReadOptions
 ) -> tuple[int | None, float]:
     if has_header:
         for i, name in enumerate(names):
@@ -134,7 +134,7 @@ def _time_column(
                 unit = (match.group("u1") or match.group("u2") or "s").lower()
                 return i, _NS_PER[unit]
         return None, 1e9
-    first = _first_column(rows)
+    first = block.first_column()
     if first is None or not np.all(np.isfinite(first)) or not np.all(np.diff(first) > 0):
         return None, 1e9
     if np.all(first == np.round(first)) and options.rate is not None:
@@ -146,7 +146,7 @@ def _time_column(
 
 def _frame_column(
     names: list[str],
-    rows: list[list[str]],
+    block: Block,
     time_col: int | None,
     has_header: bool,
     options: ReadOptions,
@@ -156,7 +156,7 @@ def _frame_column(
     if has_header:
         frame = next((i for i, n in enumerate(names) if _FRAME_NAME.match(n.strip())), None)
     else:
-        first = _first_column(rows)
+        first = block.first_column()
         counter = (
             first is not None
             and np.all(np.isfinite(first))
@@ -174,28 +174,27 @@ def _frame_column(
 
 
 def _times(
-    rows: list[list[str]],
-    line_nos: list[int],
+    block: Block,
     names: list[str],
     time_col: int | None,
     frame_col: int | None,
     ns_per_unit: float,
     options: ReadOptions,
-    decimal_comma: bool,
 ) -> NDArray[np.int64]:
+    line_nos = block.line_nos
     if time_col is not None:
-        t = parse_table(rows, line_nos, [time_col], [names[time_col]], decimal_comma=decimal_comma)
+        t = block.values([time_col], [names[time_col]])
         _require_cells(t[:, 0], line_nos, names[time_col], time_col)
         return to_int_ns(t[:, 0] * ns_per_unit, f"time column {names[time_col]!r}")
     rate = float(options.rate or 0.0)
     if frame_col is not None:
-        f = parse_table(rows, line_nos, [frame_col], [names[frame_col]])
+        f = block.values([frame_col], [names[frame_col]], decimal_comma=False)
         _require_cells(f[:, 0], line_nos, names[frame_col], frame_col)
         return to_int_ns((f[:, 0] - f[0, 0]) * 1e9 / rate, f"frame column {names[frame_col]!r}")
-    return to_int_ns(np.arange(len(rows)) * 1e9 / rate, "row index")
+    return to_int_ns(np.arange(len(block)) * 1e9 / rate, "row index")
 
 
-def _require_cells(col: NDArray[np.float64], line_nos: list[int], name: str, idx: int) -> None:
+def _require_cells(col: NDArray[np.float64], line_nos: Sequence[int], name: str, idx: int) -> None:
     if np.any(np.isnan(col)):
         row = int(np.argmax(np.isnan(col)))
         raise NonNumericError(f"empty {name!r} cell at line {line_nos[row]}, column {idx + 1}")

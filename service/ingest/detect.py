@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import itertools
 import re
 
 from service.ingest.errors import UnknownFormatError
-from service.ingest.text import decode_text, sniff_delimiter, split_cells
+from service.ingest.text import DecodedText, decode_text, sniff_delimiter, split_cells
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -33,7 +34,13 @@ def detect_format(data: bytes) -> str:
     """
     if data.startswith(MCAP_MAGIC[:5]):
         return "mcap"
-    lines = [ln for ln in decode_text(data).lines if ln.strip()]
+    return detect_decoded(decode_text(data))
+
+
+def detect_decoded(decoded: DecodedText) -> str:
+    """The format of decoded text (not MCAP), from its first non-empty lines."""
+    # the layouts are told apart by their first lines (at most 50 are looked at)
+    lines = list(itertools.islice((ln for ln in decoded.lines if ln.strip()), 60))
     return detect_text_format(lines)
 
 

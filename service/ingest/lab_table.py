@@ -5,48 +5,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from service.ingest.block import Block
 from service.ingest.errors import MalformedFileError, NonNumericError, TooShortError
 from service.ingest.table import Table
-from service.ingest.text import parse_table, split_cells
 from service.ingest.timebase import to_int_ns
 
 Column = tuple[str, str]  # (stream name, axis)
 
 
-def data_rows(
-    lines: list[str], start: int, delimiter: str, stop_at_blank: bool = False
-) -> tuple[list[list[str]], list[int]]:
-    """Split lines ``start..`` into cells, skipping lines with no content.
-
-    Parameters
-    ----------
-    lines : list of str
-        All lines of the file.
-    start : int
-        0-based index of the first data line.
-    stop_at_blank : bool
-        Stop at the first line whose cells are all empty (the end of a Vicon block).
-
-    Returns
-    -------
-    rows, line_numbers
-        Cells of each row and its 1-based line number.
-    """
-    rows, numbers = [], []
-    for i in range(start, len(lines)):
-        cells = split_cells(lines[i], delimiter)
-        if not any(cells):
-            if stop_at_blank and rows:
-                break
-            continue
-        rows.append(cells)
-        numbers.append(i + 1)
-    return rows, numbers
-
-
 def marker_table(
-    rows: list[list[str]],
-    line_nos: list[int],
+    block: Block,
     columns: dict[int, Column],
     *,
     frame_col: int | None,
@@ -59,10 +27,8 @@ def marker_table(
 
     Parameters
     ----------
-    rows : list of list of str
-        Data rows.
-    line_nos : list of int
-        1-based line of each row.
+    block : Block
+        The data rows (:func:`service.ingest.block.data_block`).
     columns : dict of int to (str, str)
         File column index to (stream name, axis) for each position column.
     frame_col, time_col : int or None
@@ -77,14 +43,14 @@ def marker_table(
     ------
     TooShortError, MalformedFileError, NonNumericError, NonFiniteError
     """
-    if len(rows) < 2:
-        raise TooShortError(f"{len(rows)} data row(s); a recording needs many more")
+    if len(block) < 2:
+        raise TooShortError(f"{len(block)} data row(s); a recording needs many more")
     if not columns:
         raise MalformedFileError("no position columns (X/Y/Z) in the header")
     order = sorted(columns)
     names = [f"{columns[c][0]}.{columns[c][1]}" for c in order]
-    values = parse_table(rows, line_nos, order, names)
-    times = _times(rows, line_nos, frame_col, time_col, rate)
+    values = block.values(order, names)
+    times = _times(block, frame_col, time_col, rate)
     groups: dict[str, list[int]] = {}
     for j, c in enumerate(order):
         groups.setdefault(columns[c][0], []).append(j)
@@ -95,31 +61,27 @@ def marker_table(
         groups={name: tuple(idx) for name, idx in groups.items()},
         source_units=units,
         nominal_rate=rate,
-        lines=np.asarray(line_nos, dtype=np.int64),
+        lines=np.asarray(block.line_nos, dtype=np.int64),
         warnings=warnings,
     )
 
 
 def _times(
-    rows: list[list[str]],
-    line_nos: list[int],
-    frame_col: int | None,
-    time_col: int | None,
-    rate: float | None,
+    block: Block, frame_col: int | None, time_col: int | None, rate: float | None
 ) -> NDArray[np.int64]:
     if frame_col is not None and rate:
-        frames = _required(rows, line_nos, frame_col, "Frame")
+        frames = _required(block, frame_col, "Frame")
         return to_int_ns(frames * (1e9 / rate), "Frame")
     if time_col is not None:
-        return to_int_ns(_required(rows, line_nos, time_col, "Time") * 1e9, "Time")
+        return to_int_ns(_required(block, time_col, "Time") * 1e9, "Time")
     raise MalformedFileError("neither a time column nor a frame column with a frame rate")
 
 
-def _required(rows: list[list[str]], line_nos: list[int], col: int, name: str) -> NDArray:
-    values = parse_table(rows, line_nos, [col], [name])[:, 0]
+def _required(block: Block, col: int, name: str) -> NDArray:
+    values = block.values([col], [name])[:, 0]
     if np.any(np.isnan(values)):
         row = int(np.argmax(np.isnan(values)))
-        raise NonNumericError(f"empty {name} cell at line {line_nos[row]}, column {col + 1}")
+        raise NonNumericError(f"empty {name} cell at line {block.line_nos[row]}, column {col + 1}")
     return values
 
 

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from service.ingest.block import data_block
 from service.ingest.errors import MalformedFileError
-from service.ingest.lab_table import Column, data_rows, marker_table, positive_rate
+from service.ingest.lab_table import Column, marker_table, positive_rate
 from service.ingest.options import ReadOptions
 from service.ingest.table import Table
 from service.ingest.text import split_cells
@@ -13,7 +16,7 @@ _LABELS = ("type", "name", "id", "parent")
 _AXES = {"X", "Y", "Z"}
 
 
-def read_optitrack(lines: list[str], options: ReadOptions) -> Table:
+def read_optitrack(lines: Sequence[str], options: ReadOptions) -> Table:
     """Parse a Motive CSV: one stream per rigid body, rigid-body marker or marker.
 
     Only ``Position`` X/Y/Z columns are kept (rotations are ignored). Frame numbers and
@@ -38,13 +41,12 @@ def read_optitrack(lines: list[str], options: ReadOptions) -> Table:
     header = _header_rows(lines[1:axis_index])
     axes = split_cells(lines[axis_index], ",")
     columns = _position_columns(header, axes)
-    rows, numbers = data_rows(lines, axis_index + 1, ",")
+    block = data_block(lines, axis_index + 1, ",")
     rate = positive_rate(meta.get("Export Frame Rate", ""), "line 1 (Export Frame Rate)")
     rate = rate or positive_rate(meta.get("Capture Frame Rate", ""), "line 1")
     time_col = 1 if len(axes) > 1 and axes[1].lower().startswith("time") else None
     return marker_table(
-        rows,
-        numbers,
+        block,
         columns,
         frame_col=0 if axes[0].lower() == "frame" else None,
         time_col=time_col,

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
+from service.ingest.block import data_block
 from service.ingest.errors import MalformedFileError
-from service.ingest.lab_table import Column, data_rows, marker_table, positive_rate
+from service.ingest.lab_table import Column, marker_table, positive_rate
 from service.ingest.options import ReadOptions
 from service.ingest.table import Table
 from service.ingest.text import split_cells
@@ -14,7 +16,7 @@ _KEY = re.compile(r"^[A-Z][A-Z0-9_]*$")
 _AXIS_NAME = re.compile(r"^(?P<marker>.+?)\s+(?P<axis>[XYZ])$")
 
 
-def read_qualisys(lines: list[str], options: ReadOptions) -> Table:
+def read_qualisys(lines: Sequence[str], options: ReadOptions) -> Table:
     """Parse a QTM 3D TSV: ``KEY<TAB>value`` lines, then an optional header, then data.
 
     Positions are in millimetres. Times come from ``Frame`` and ``FREQUENCY`` when both
@@ -42,15 +44,14 @@ def read_qualisys(lines: list[str], options: ReadOptions) -> Table:
     else:
         columns = _columns_from_names(keys.get("MARKER_NAMES", []))
         frame_col, time_col, start = None, None, first
-    rows, numbers = data_rows(lines, start, "\t")
+    block = data_block(lines, start, "\t")
     if frame_col is None and time_col is None:
-        rows = [[str(i), *r] for i, r in enumerate(rows)]
+        block = block.with_row_index()
         columns = {c + 1: v for c, v in columns.items()}
         frame_col = 0
-    warnings = _frame_count_warning(keys, len(rows))
+    warnings = _frame_count_warning(keys, len(block))
     return marker_table(
-        rows,
-        numbers,
+        block,
         columns,
         frame_col=frame_col,
         time_col=time_col,

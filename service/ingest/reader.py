@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 from service.ingest.build import build_trajectories
 from service.ingest.csv_generic import read_generic_csv
-from service.ingest.detect import detect_format, detect_text_format
+from service.ingest.detect import MCAP_MAGIC, detect_decoded, detect_format, detect_text_format
 from service.ingest.errors import (
     EmptyFileError,
     FileTooLargeError,
@@ -20,9 +20,8 @@ from service.ingest.model import Trajectory
 from service.ingest.options import ReadOptions, RecordingInfo
 from service.ingest.optitrack import read_optitrack
 from service.ingest.qualisys import read_qualisys
-from service.ingest.raw import RawStream
 from service.ingest.table import Table, select_from_table
-from service.ingest.text import decode_text
+from service.ingest.text import DecodedText, decode_text
 from service.ingest.trc import read_trc
 from service.ingest.vicon import read_vicon
 
@@ -63,13 +62,14 @@ def read_trajectories(
         A subclass naming the problem and where it is.
     """
     _check_options(data, options)
-    fmt = detect_format(data)
-    if fmt == "mcap":
+    fmt, decoded = _detect(data)
+    if decoded is None:
         contents = read_mcap(data)
         raw = select_mcap_stream(contents, options)
         raw = dataclasses.replace(raw, warnings=contents.warnings + raw.warnings)
     else:
-        raw = _select_table_stream(data, fmt, options)
+        raw = select_from_table(_read_table(decoded, fmt, options), options)
+        del decoded  # the lines of a big file are not needed past here
     return tuple(build_trajectories(raw, options))
 
 
@@ -102,14 +102,14 @@ def inspect_recording(data: bytes, options: ReadOptions = DEFAULT_OPTIONS) -> Re
         The file cannot be read at all.
     """
     _check_options(data, options)
-    fmt = detect_format(data)
-    if fmt == "mcap":
+    fmt, decoded = _detect(data)
+    if decoded is None:
         contents = read_mcap(data)
         return RecordingInfo(fmt, contents.stream_infos(), contents.warnings)
     try:
-        table = _read_table(data, fmt, options)
+        table = _read_table(decoded, fmt, options)
     except RateRequiredError as exc:
-        table = _read_table(data, fmt, dataclasses.replace(options, rate=1.0))
+        table = _read_table(decoded, fmt, dataclasses.replace(options, rate=1.0))
         infos = tuple(dataclasses.replace(s, sample_rate=0.0) for s in table.stream_infos())
         return RecordingInfo(fmt, infos, (*table.warnings, str(exc)))
     return RecordingInfo(fmt, table.stream_infos(), table.warnings)
@@ -130,17 +130,22 @@ def _check_options(data: bytes, options: ReadOptions) -> None:
         raise InvalidOptionError(f"rate must be a positive number of Hz, got {options.rate}")
 
 
-def _read_table(data: bytes, fmt: str, options: ReadOptions) -> Table:
+def _detect(data: bytes) -> tuple[str, DecodedText | None]:
+    """The format, and the decoded text unless it is MCAP (text is decoded once)."""
+    if data.startswith(MCAP_MAGIC[:5]):  # as detect_format tells MCAP
+        return "mcap", None
     decoded = decode_text(bytes(data))
-    lines = [ln.lstrip("\ufeff") if i == 0 else ln for i, ln in enumerate(decoded.lines)]
+    return detect_decoded(decoded), decoded
+
+
+def _read_table(decoded: DecodedText, fmt: str, options: ReadOptions) -> Table:
+    lines = decoded.lines
+    if lines and lines[0].startswith("\ufeff"):  # only in text decoded line by line
+        lines = [lines[0].lstrip("\ufeff"), *lines[1:]]
     table = TABLE_READERS[fmt](lines, options)
     if decoded.warnings:
         table = dataclasses.replace(table, warnings=decoded.warnings + table.warnings)
     return table
-
-
-def _select_table_stream(data: bytes, fmt: str, options: ReadOptions) -> RawStream:
-    return select_from_table(_read_table(data, fmt, options), options)
 
 
 __all__ = [

@@ -96,8 +96,9 @@ def order_samples(
     keep = np.ones(times_ns.size, dtype=bool)
     keep[:-1] = times_ns[1:] != times_ns[:-1]
     n_repeated = int(times_ns.size - np.count_nonzero(keep))
-    if n_repeated:
-        warnings.append(f"{n_repeated} samples repeated an earlier time; the last of each was kept")
+    if not n_repeated:  # nothing to drop: no copy of a big recording
+        return OrderedSamples(times_ns, positions, tuple(warnings))
+    warnings.append(f"{n_repeated} samples repeated an earlier time; the last of each was kept")
     return OrderedSamples(times_ns[keep], positions[keep], tuple(warnings))
 
 
@@ -149,11 +150,18 @@ def resample_uniform(
     grid = t0 + offsets
     rel = (times_ns - t0).astype(np.float64)
     grid_rel = offsets.astype(np.float64)
-    out = np.empty((n, positions.shape[1]), dtype=np.float64)
-    for c in range(positions.shape[1]):
-        valid = np.isfinite(positions[:, c])
-        out[:, c] = np.interp(grid_rel, rel[valid], positions[valid, c])
     complete = np.all(np.isfinite(positions), axis=1)
+    if n == rel.size and np.array_equal(rel, grid_rel) and bool(np.all(complete)):
+        # already on the grid with every value: interpolation would return the samples,
+        # and every grid point has its sample (a big recording is copied once, no more)
+        del rel, grid_rel, offsets, complete
+        out = np.array(positions, dtype=np.float64, order="C")
+        return UniformSamples(grid, out, np.zeros(n, dtype=bool))
+    else:
+        out = np.empty((n, positions.shape[1]), dtype=np.float64)
+        for c in range(positions.shape[1]):
+            valid = np.isfinite(positions[:, c])
+            out[:, c] = np.interp(grid_rel, rel[valid], positions[valid, c])
     missing = _far_from(grid_rel, rel[complete], _tolerance(rel, rate))
     return UniformSamples(grid, out, missing)
 

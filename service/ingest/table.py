@@ -49,7 +49,7 @@ class Table:
         return RawStream(
             name=name,
             times_ns=self.times_ns,
-            positions=self.values[:, list(indices)],
+            positions=_columns(self.values, indices),
             channels=tuple(self.columns[i] for i in indices),
             source_units=self.source_units,
             nominal_rate=self.nominal_rate,
@@ -72,6 +72,13 @@ class Table:
             )
             for name, idx in self.groups.items()
         )
+
+
+def _columns(values: NDArray[np.float64], indices: tuple[int, ...]) -> NDArray[np.float64]:
+    """``values[:, indices]``; a view when the indices are a run (a big table is not copied)."""
+    if indices and list(indices) == list(range(indices[0], indices[0] + len(indices))):
+        return values[:, indices[0] : indices[0] + len(indices)]
+    return values[:, list(indices)]
 
 
 def _median_rate(times_ns: NDArray[np.int64]) -> float:

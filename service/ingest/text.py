@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import codecs
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,16 +30,85 @@ class DecodedText:
 
     Attributes
     ----------
-    lines : list of str
+    lines : list of str or TextLines
         Physical lines without their line endings.
     encoding : str
         Encoding used.
     warnings : tuple of str
     """
 
-    lines: list[str]
+    lines: Sequence[str]
     encoding: str
     warnings: tuple[str, ...] = ()
+
+
+#: Files from this size on are split into lines lazily and their numeric blocks parsed
+#: by the compiled reader (:mod:`service.ingest.fastparse`); smaller ones line by line.
+FAST_MIN_BYTES = 1_000_000
+
+
+class TextLines(Sequence[str]):
+    """The lines of clean ASCII bytes, found once and decoded only when read.
+
+    Behaves like the list ``text.splitlines()`` would be (``\\n`` or ``\\r\\n`` endings),
+    without holding a string per line: a big file's numeric block is parsed from the
+    bytes (:func:`service.ingest.block.data_block`), and only header lines are decoded.
+
+    Attributes
+    ----------
+    data : bytes
+    buffer : ndarray of uint8
+        ``data`` as an array (no copy).
+    starts, ends : ndarray of int64
+        Byte offsets of each line (``ends`` before its ``\\r\\n`` or ``\\n``).
+    """
+
+    def __init__(self, data: bytes) -> None:
+        self.data = data
+        self.buffer = np.frombuffer(data, dtype=np.uint8)
+        breaks = _find_bytes(self.buffer, 10)
+        starts = np.empty(breaks.size + 1, dtype=np.int64)
+        starts[0] = 0
+        starts[1:] = breaks + 1
+        ends = np.empty(breaks.size + 1, dtype=np.int64)
+        ends[:-1] = breaks
+        ends[-1] = len(data)
+        if starts[-1] == len(data):  # a final line ending ends the last line
+            starts, ends = starts[:-1], ends[:-1]
+        if b"\r" in data:
+            ends -= (ends > starts) & (self.buffer[np.maximum(ends - 1, 0)] == 13)
+        self.starts, self.ends = starts, ends
+
+    def __len__(self) -> int:
+        return int(self.starts.size)
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[str]: ...
+    def __getitem__(self, index: int | slice) -> str | list[str]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        if index < 0:
+            index += len(self)
+        if not 0 <= index < len(self):
+            raise IndexError(index)
+        return self.data[int(self.starts[index]) : int(self.ends[index])].decode("ascii")
+
+
+def _find_bytes(buffer: NDArray[np.uint8], value: int, chunk: int = 1 << 24) -> NDArray[np.int64]:
+    """Offsets of ``value`` in ``buffer``, in chunks so the temporary mask stays small."""
+    found = [
+        np.flatnonzero(buffer[i : i + chunk] == value) + i for i in range(0, buffer.size, chunk)
+    ]
+    return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
+
+
+def _simple_ascii(data: bytes) -> bool:
+    """ASCII text whose only line breaks are ``\\n`` and ``\\r\\n``, with no control bytes."""
+    from service.ingest.fastparse import plain_ascii
+
+    return data.isascii() and plain_ascii(data)
 
 
 def decode_text(data: bytes) -> DecodedText:
@@ -55,6 +126,12 @@ def decode_text(data: bytes) -> DecodedText:
     TooManyColumnsError
         A line with more than :data:`~service.ingest.limits.MAX_COLUMNS` cells.
     """
+    if len(data) >= FAST_MIN_BYTES and _simple_ascii(data):
+        if not data or data.isspace():
+            raise EmptyFileError("the file is empty")
+        lines = TextLines(bytes(data))
+        check_width(lines)
+        return DecodedText(lines, "utf-8")
     if not data.strip():
         raise EmptyFileError("the file is empty")
     text, encoding, warnings = _decode(data)
@@ -65,7 +142,7 @@ def decode_text(data: bytes) -> DecodedText:
     return DecodedText(lines, encoding, warnings)
 
 
-def check_width(lines: list[str], limit: int = MAX_COLUMNS) -> None:
+def check_width(lines: Sequence[str], limit: int = MAX_COLUMNS) -> None:
     """Refuse a line with more than ``limit`` cells under any delimiter, before splitting.
 
     Only lines of at least ``limit`` characters can hold that many cells, so a normal
@@ -76,9 +153,12 @@ def check_width(lines: list[str], limit: int = MAX_COLUMNS) -> None:
     TooManyColumnsError
         Naming the first such line and its number of cells.
     """
-    for number, line in enumerate(lines, start=1):
-        if len(line) < limit:
-            continue
+    if isinstance(lines, TextLines):
+        long_lines = np.flatnonzero(lines.ends - lines.starts >= limit)
+        numbered = ((int(i) + 1, lines[int(i)]) for i in long_lines)
+    else:
+        numbered = ((n, line) for n, line in enumerate(lines, start=1) if len(line) >= limit)
+    for number, line in numbered:
         cells = 1 + max(line.count(d) for d in _DELIMITERS)
         if cells > limit:
             raise TooManyColumnsError(

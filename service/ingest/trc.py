@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 
+from service.ingest.block import data_block
 from service.ingest.errors import MalformedFileError
-from service.ingest.lab_table import Column, data_rows, marker_table, positive_rate
+from service.ingest.lab_table import Column, marker_table, positive_rate
 from service.ingest.options import ReadOptions
 from service.ingest.table import Table
 from service.ingest.text import split_cells
@@ -14,7 +16,7 @@ from service.ingest.units import normalize_unit
 _AXIS = re.compile(r"^([XYZ])\d*$", re.IGNORECASE)
 
 
-def read_trc(lines: list[str], options: ReadOptions) -> Table:
+def read_trc(lines: Sequence[str], options: ReadOptions) -> Table:
     """Parse a TRC file: one stream per marker, units from the header.
 
     Rows 2-3 hold ``DataRate ... Units ...`` names and values (padded, possibly with
@@ -41,17 +43,16 @@ def read_trc(lines: list[str], options: ReadOptions) -> Table:
     axes = split_cells(lines[4], delimiter)
     if not names or names[0].lower().rstrip("#") != "frame":
         raise MalformedFileError(f"TRC line 4 should start 'Frame#', got {names[:1]}")
-    rows, numbers = data_rows(lines, 5, delimiter)
+    block = data_block(lines, 5, delimiter)
     rate = positive_rate(meta.get("DataRate", ""), "line 3 (DataRate)")
     return marker_table(
-        rows,
-        numbers,
+        block,
         _columns(names, axes),
         frame_col=0,
         time_col=1,
         rate=rate,
         units=normalize_unit(meta.get("Units", "")),
-        warnings=_frame_count_warning(meta, len(rows)),
+        warnings=_frame_count_warning(meta, len(block)),
     )
 
 

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
+from service.ingest.block import data_block
 from service.ingest.errors import MalformedFileError, NoPoseDataError
-from service.ingest.lab_table import Column, data_rows, marker_table, positive_rate
+from service.ingest.lab_table import Column, marker_table, positive_rate
 from service.ingest.options import ReadOptions
 from service.ingest.table import Table
 from service.ingest.text import split_cells
@@ -12,7 +15,7 @@ from service.ingest.units import normalize_unit
 _AXES = {"X", "Y", "Z"}
 
 
-def read_vicon(lines: list[str], options: ReadOptions) -> Table:
+def read_vicon(lines: Sequence[str], options: ReadOptions) -> Table:
     """Parse the ``Trajectories`` block of a Nexus CSV: one stream per marker.
 
     The block has five header rows: its name, the frame rate in Hz, the marker names
@@ -42,10 +45,9 @@ def read_vicon(lines: list[str], options: ReadOptions) -> Table:
     units = [u for u in split_cells(lines[start + 4], ",")[2:] if u]
     if not axes or axes[0].lower() != "frame":
         raise MalformedFileError(f"line {start + 4} should start 'Frame,Sub Frame', got {axes[:2]}")
-    rows, numbers = data_rows(lines, start + 5, ",", stop_at_blank=True)
+    block = data_block(lines, start + 5, ",", stop_at_blank=True)
     return marker_table(
-        rows,
-        numbers,
+        block,
         _columns(names, axes),
         frame_col=0,
         time_col=None,
