@@ -159,7 +159,6 @@ class Primitive:
             "alpha_z": float(self.alpha_z),
             "beta_z": float(self.beta_z),
             "alpha_x": float(self.alpha_x),
-            "origin": self.origin,
         }
 
     @classmethod

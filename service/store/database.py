@@ -84,6 +84,34 @@ _MIGRATIONS: tuple[str, ...] = (
         created_at   TEXT NOT NULL
     );
     """,
+    # 3: provenance out of the model parameters (origin is the primitives column);
+    #    the outbox of job callbacks, filled by the same statement that ends the job
+    """
+    UPDATE primitives SET parameters = json_remove(parameters, '$.origin')
+    WHERE json_type(parameters, '$.origin') IS NOT NULL;
+    CREATE TABLE callbacks (
+        job_id          TEXT PRIMARY KEY REFERENCES jobs(id) ON DELETE CASCADE,
+        url             TEXT NOT NULL,
+        event           TEXT NOT NULL,
+        status          TEXT NOT NULL DEFAULT 'pending'
+                        CHECK (status IN ('pending', 'delivered', 'failed')),
+        attempts        INTEGER NOT NULL DEFAULT 0,
+        last_error      TEXT,
+        body            BLOB,
+        next_attempt_at REAL NOT NULL DEFAULT 0,
+        created_at      TEXT NOT NULL,
+        updated_at      TEXT NOT NULL
+    );
+    CREATE INDEX callbacks_due ON callbacks (status, next_attempt_at);
+    CREATE TRIGGER jobs_callback_outbox
+    AFTER UPDATE OF status ON jobs
+    WHEN NEW.status IN ('succeeded', 'failed') AND NEW.callback_url IS NOT NULL
+    BEGIN
+        INSERT OR IGNORE INTO callbacks (job_id, url, event, created_at, updated_at)
+        VALUES (NEW.id, NEW.callback_url, 'segmentation.' || NEW.status,
+                strftime('%Y-%m-%dT%H:%M:%fZ', 'now'), strftime('%Y-%m-%dT%H:%M:%fZ', 'now'));
+    END;
+    """,
 )
 
 SCHEMA_VERSION = len(_MIGRATIONS)

@@ -40,7 +40,8 @@ def insert_primitive(
     conn: sqlite3.Connection, library_id: int, name: str, origin: str, parameters: dict[str, Any]
 ) -> int:
     """Insert one primitive inside the caller's transaction; return its id."""
-    doc = {**parameters, "name": name, "origin": origin}
+    # provenance is a column, not a model parameter (documents exported before carry it)
+    doc = {k: v for k, v in parameters.items() if k != "origin"} | {"name": name}
     try:
         cursor = conn.execute(
             "INSERT INTO primitives (library_id, name, origin, n_basis, created_at, parameters)"

@@ -40,7 +40,8 @@ class LibraryRecord:
 
 @dataclass(frozen=True)
 class PrimitiveRecord:
-    """A stored primitive; ``parameters`` is :meth:`engine.Primitive.to_dict`."""
+    """A stored primitive; ``parameters`` is :meth:`engine.Primitive.to_dict` (the model,
+    with the primitive's current name); ``origin`` is its provenance, kept beside it."""
 
     id: int
     library_id: int
@@ -56,7 +57,6 @@ class PrimitiveRecord:
     def from_row(cls, row: sqlite3.Row) -> PrimitiveRecord:
         parameters = json.loads(row["parameters"])
         parameters["name"] = row["name"]
-        parameters["origin"] = row["origin"]
         return cls(
             id=row["id"],
             library_id=row["library_id"],

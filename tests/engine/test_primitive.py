@@ -23,7 +23,6 @@ SCALAR_FIELDS = (
     "alpha_z",
     "beta_z",
     "alpha_x",
-    "origin",
     "n_dof",
     "n_basis",
 )
@@ -67,6 +66,13 @@ def test_document_holds_only_plain_types(primitive):
     doc = primitive.to_dict()
     assert all(plain(v) for v in doc.values()), {k: type(v) for k, v in doc.items()}
     assert doc["n_dof"] == 2 and doc["n_basis"] == primitive.weights.shape[0]
+
+
+def test_provenance_is_not_a_parameter(primitive):
+    """to_dict leaves origin out; an older document that carries one still loads with it."""
+    doc = primitive.to_dict()
+    assert "origin" not in doc
+    assert Primitive.from_dict({**doc, "origin": "learned"}).origin == "learned"
 
 
 def test_unscaled_flags_survive_the_round_trip(primitive):
