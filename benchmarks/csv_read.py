@@ -49,9 +49,9 @@ def write_csv(path: Path, megabytes: float, seed: int = 0) -> int:
     """Write about ``megabytes`` MB of ``t,<marker>_x,...`` rows to ``path``; return rows."""
     header = "t," + ",".join(f"{m}_{a} (mm)" for m in MARKERS for a in "xyz")
     rng = np.random.default_rng(seed)
-    block = 50_000
     written, rows = 0, 0
     target = int(megabytes * 1e6)
+    block = max(1_000, min(50_000, target // 2_000))  # rows are ~109 bytes
     with path.open("w", encoding="ascii") as stream:
         stream.write(header + "\n")
         while written < target:
