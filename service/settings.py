@@ -6,16 +6,47 @@ Values come from keyword arguments (the CLI) or from ``DMPSEG_*`` environment va
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import re
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+IpNetwork = ipaddress.IPv4Network | ipaddress.IPv6Network
+
 #: ``DMPSEG_EXECUTOR`` values other than ``local``: a Dask scheduler address.
 SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)(:\d{1,5})?$")
+
+
+def parse_hosts(entries: Sequence[str]) -> tuple[frozenset[str], tuple[IpNetwork, ...]]:
+    """Names and networks of ``DMPSEG_CALLBACK_HOSTS`` entries.
+
+    Raises
+    ------
+    ValueError
+        An entry that looks like an address or network but is not one.
+    """
+    names: set[str] = set()
+    networks: list[IpNetwork] = []
+    for entry in (e.strip() for e in entries):
+        if not entry:
+            continue
+        if "/" in entry or _looks_like_address(entry):
+            try:
+                networks.append(ipaddress.ip_network(entry.strip("[]"), strict=False))
+            except ValueError as exc:
+                raise ValueError(f"DMPSEG_CALLBACK_HOSTS: {entry!r} is not an IP/CIDR") from exc
+        else:
+            names.add(entry.lower().rstrip("."))
+    return frozenset(names), tuple(networks)
+
+
+def _looks_like_address(entry: str) -> bool:
+    return ":" in entry or entry.replace(".", "").isdigit()
 
 
 def _default_workers() -> int:
@@ -50,6 +81,11 @@ class Settings(BaseSettings):
     job_timeout : float
         Time limit of one segmentation job in seconds; a job running past it is stopped
         and fails with the problem ``job-timeout``. ``DMPSEG_JOB_TIMEOUT``.
+    callback_hosts : list of str
+        Where callbacks may go, comma-separated in ``DMPSEG_CALLBACK_HOSTS``: host names
+        and IP addresses or CIDR networks. Empty: public addresses only; private,
+        loopback and link-local ones are refused unless listed (checked on the resolved
+        addresses, at submission and before each attempt).
     executor : str
         ``local`` (a process pool of ``workers`` processes) or the address of a Dask
         scheduler, ``tcp://host:port`` (needs ``dmpseg[dask]``). ``DMPSEG_EXECUTOR``.
@@ -64,6 +100,7 @@ class Settings(BaseSettings):
     open_page: bool = True
     seed_libraries: bool = True
     callback_secret: str = Field(default="", repr=False)
+    callback_hosts: Annotated[list[str], NoDecode] = Field(default_factory=list)
     job_timeout: float = Field(default=600.0, gt=0, le=7 * 24 * 3600)
     executor: str = "local"
 
@@ -74,6 +111,15 @@ class Settings(BaseSettings):
         if isinstance(value, str):
             return [key.strip() for key in value.split(",") if key.strip()]
         return value
+
+    @field_validator("callback_hosts", mode="before")
+    @classmethod
+    def _split_hosts(cls, value: object) -> object:
+        """``"a.lab,10.0.0.0/8"`` or a list; every address or network must parse."""
+        hosts = value.split(",") if isinstance(value, str) else value
+        hosts = [str(h).strip() for h in hosts or [] if str(h).strip()]
+        parse_hosts(hosts)
+        return hosts
 
     @field_validator("executor")
     @classmethod

@@ -79,6 +79,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         consumers=settings.workers,
         max_bytes=settings.max_upload_bytes,
         callback_secret=settings.callback_secret,
+        callback_hosts=tuple(settings.callback_hosts),
         job_timeout=settings.job_timeout,
     )
     app.state.store, app.state.pool, app.state.runner = store, pool, runner

@@ -133,9 +133,12 @@ class DaskExecutor:
         self._executor = self._client.get_executor(pure=False)
         self._killed_worker: type[BaseException] = distributed.KilledWorker
 
-    async def run(self, fn: Callable[..., T], *args: Any, timeout: float | None = None) -> T:
+    async def run(
+        self, fn: Callable[..., T], *args: Any, timeout: float | None = None, retries: int = 1
+    ) -> T:
         """Run ``fn(*args)`` as a task; raises :class:`WorkerCrashedError` when the task
-        killed too many workers, :class:`JobTimeoutError` past ``timeout`` seconds."""
+        killed too many workers (the scheduler's ``allowed-failures``; ``retries`` is not
+        used), :class:`JobTimeoutError` past ``timeout`` seconds."""
         future = self._executor.submit(fn, *args)
         wrapped = asyncio.wrap_future(future)
         try:

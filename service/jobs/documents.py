@@ -11,7 +11,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from service.store import JobRecord
+from service.store import CallbackRecord, JobRecord
+from service.store.callbacks import redacted
 
 JobStatus = Literal["queued", "running", "succeeded", "failed"]
 
@@ -90,6 +91,15 @@ class SegmentationResultPublic(BaseModel):
     )
 
 
+class CallbackPublic(BaseModel):
+    """The delivery of a job's ``callback_url`` (from the outbox)."""
+
+    url: str = Field(description="The callback URL without its query")
+    status: Literal["pending", "delivered", "failed"]
+    attempts: int = Field(description="POSTs tried so far")
+    last_error: str | None = Field(description="Why the last attempt failed")
+
+
 class SegmentationSummary(BaseModel):
     """A job without its result."""
 
@@ -99,6 +109,9 @@ class SegmentationSummary(BaseModel):
     library: str
     recording: str
     library_version: int | None = Field(description="Library version the job used")
+    attempts: int = Field(
+        default=0, description="Times the job was started (a worker death starts it again)"
+    )
     created_at: str
     started_at: str | None
     finished_at: str | None
@@ -148,6 +161,9 @@ class SegmentationPublic(SegmentationSummary):
 
     error: Problem | None
     result: SegmentationResultPublic | None
+    callback: CallbackPublic | None = Field(
+        default=None, description="The callback's delivery, for a job with a callback_url"
+    )
 
 
 def summary_fields(job: JobRecord, progress: float | None = None) -> dict[str, Any]:
@@ -160,12 +176,24 @@ def summary_fields(job: JobRecord, progress: float | None = None) -> dict[str, A
         "library": job.library,
         "recording": job.recording_id,
         "library_version": job.library_version,
+        "attempts": job.attempts,
         "created_at": job.created_at,
         "started_at": job.started_at,
         "finished_at": job.finished_at,
     }
 
 
-def job_resource(job: JobRecord, progress: float | None = None) -> SegmentationPublic:
-    """The job as ``GET /segmentations/{id}`` returns it."""
-    return SegmentationPublic(**summary_fields(job, progress), error=job.error, result=job.result)
+def job_resource(
+    job: JobRecord, progress: float | None = None, callback: CallbackRecord | None = None
+) -> SegmentationPublic:
+    """The job as ``GET /segmentations/{id}`` returns it (``callback``: its outbox row)."""
+    delivery = None
+    if callback is not None:
+        delivery = CallbackPublic(**callback.public())
+    elif job.callback_url:  # not finished yet: the callback waits for the job's end
+        delivery = CallbackPublic(
+            url=redacted(job.callback_url), status="pending", attempts=0, last_error=None
+        )
+    return SegmentationPublic(
+        **summary_fields(job, progress), error=job.error, result=job.result, callback=delivery
+    )

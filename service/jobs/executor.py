@@ -84,10 +84,13 @@ class Readiness:
 class Executor(Protocol):
     """Runs ``fn(*args)`` away from the event loop, on plain data."""
 
-    async def run(self, fn: Callable[..., T], *args: Any, timeout: float | None = None) -> T:
+    async def run(
+        self, fn: Callable[..., T], *args: Any, timeout: float | None = None, retries: int = 1
+    ) -> T:
         """The result of ``fn(*args)``.
 
-        Raises :class:`WorkerCrashedError` when the worker dies on the retry too and
+        Raises :class:`WorkerCrashedError` when the worker dies on the ``retries``
+        retries too (the local pool; Dask's scheduler has its own count) and
         :class:`JobTimeoutError` after ``timeout`` seconds (``None``: no limit).
         """
         ...

@@ -145,24 +145,29 @@ class WorkerPool:
         self._busy: set[int] = set()
         self._closed = False
 
-    async def run(self, fn: Callable[..., T], *args: Any, timeout: float | None = None) -> T:
+    async def run(
+        self, fn: Callable[..., T], *args: Any, timeout: float | None = None, retries: int = 1
+    ) -> T:
         """Run ``fn(*args)`` in a worker without blocking the event loop.
 
         ``fn`` must be a module-level function and ``args`` picklable. Waits for a free
-        worker first. Raises :class:`WorkerCrashedError` if the worker dies on the retry
-        too, :class:`JobTimeoutError` if the call runs past ``timeout`` seconds.
+        worker first. Raises :class:`WorkerCrashedError` if the worker dies on each of
+        the ``1 + retries`` tries, :class:`JobTimeoutError` if the call runs past
+        ``timeout`` seconds.
         """
         slot = await self._take()
+        last = 1 + max(0, retries)
         try:
-            for attempt in (1, 2):
+            for attempt in range(1, last + 1):
                 try:
                     return await _wait_with_limit(slot.submit(fn, *args), timeout)
                 except BrokenProcessPool as exc:
                     logger.warning("worker %d died running %s; respawning", slot.index, fn.__name__)
                     slot.rebuild()
-                    if attempt == 2:
+                    if attempt == last:
+                        times = "twice" if last == 2 else f"{last} time(s)"
                         raise WorkerCrashedError(
-                            f"a worker process died twice while running {fn.__name__}"
+                            f"a worker process died {times} while running {fn.__name__}"
                         ) from exc
                 except _LimitReachedError:
                     logger.warning(

@@ -4,11 +4,16 @@ Job ids wait in an :class:`asyncio.Queue`; each consumer marks a job running (re
 the library version it uses), sends plain data to a worker, and writes the outcome, with
 any learned primitives, in one transaction. Jobs found queued or running at start-up
 (the server stopped before they ended) are queued again. A job running past the time
-limit is stopped and fails with ``job-timeout``; one whose worker died twice fails with
-``worker-crashed``. Workers get plain data (the recording's bytes and a snapshot of the
-library's primitives) and return plain results, which only this process writes to
-SQLite. A job that ends with a
-``callback_url`` is POSTed there in the background (:mod:`service.jobs.callbacks`).
+limit is stopped and fails with ``job-timeout``. Each start of a job is an attempt,
+counted in SQLite: a job whose worker dies is queued again (behind the jobs already
+waiting) until :data:`MAX_ATTEMPTS` attempts ended that way, then it fails with
+``worker-crashed``; a job found running at start-up (the server was killed while it
+ran) counts the same, so a job that takes the server down with it is not run forever.
+A stop of the server does not count against the job it interrupts. Workers get plain
+data (the recording's bytes and a snapshot of the library's primitives) and return
+plain results, which only this process writes to SQLite. A job that ends with a
+``callback_url`` has its callback in the outbox table, sent in the background
+(:mod:`service.jobs.callbacks`).
 """
 
 from __future__ import annotations
@@ -18,14 +23,32 @@ import contextlib
 import logging
 
 from service.jobs import tasks
-from service.jobs.callbacks import CallbackSender
-from service.jobs.documents import job_resource
+from service.jobs.callback_hosts import CallbackPolicy
+from service.jobs.callbacks import CallbackOutbox
 from service.jobs.executor import Executor, JobTimeoutError, WorkerCrashedError
 from service.jobs.progress import ProgressHub
 from service.problems import make_problem
 from service.store import NotFoundError, Store
 
 logger = logging.getLogger(__name__)
+
+#: Worker deaths (or server stops while it ran) after which a job fails as worker-crashed.
+MAX_ATTEMPTS = 3
+
+
+def _attempts_problem(attempts: int, cause: str = "") -> dict:
+    """The ``worker-crashed`` problem of a job whose every attempt killed its worker."""
+    detail = (
+        f"the worker running this job died in each of its {attempts} attempts"
+        " (or the server stopped while it ran); it is not run again"
+    )
+    return make_problem(
+        500,
+        "worker-crashed",
+        "Worker crashed",
+        f"{detail}: {cause}" if cause else detail,
+        attempts=attempts,
+    )
 
 
 class JobRunner:
@@ -40,11 +63,12 @@ class JobRunner:
         consumers: int,
         max_bytes: int,
         callback_secret: str = "",
+        callback_hosts: tuple[str, ...] = (),
         job_timeout: float | None = None,
     ) -> None:
         self._job_timeout = job_timeout
         self._max_bytes = max_bytes
-        self._callbacks = CallbackSender(callback_secret)
+        self.callbacks = CallbackOutbox(store, callback_secret, CallbackPolicy(callback_hosts))
         self._store = store
         self._pool = pool
         self._progress = progress
@@ -54,7 +78,16 @@ class JobRunner:
 
     async def start(self) -> int:
         """Re-queue interrupted jobs and start the consumers; return how many were re-queued."""
-        pending = await asyncio.to_thread(self._store.jobs.requeue_interrupted)
+        pending, poisoned = await asyncio.to_thread(
+            self._store.jobs.requeue_interrupted, MAX_ATTEMPTS, _attempts_problem(MAX_ATTEMPTS)
+        )
+        if poisoned:
+            logger.warning(
+                "%d job(s) were running at %d stops of the server: failed as worker-crashed",
+                len(poisoned),
+                MAX_ATTEMPTS,
+            )
+        self.callbacks.start()
         for job_id in pending:
             self._queue.put_nowait(job_id)
         if pending:
@@ -81,7 +114,7 @@ class JobRunner:
             with contextlib.suppress(asyncio.CancelledError):
                 await task
         self._tasks = []
-        await self._callbacks.stop()
+        await self.callbacks.stop()
 
     async def _consume(self) -> None:
         while True:
@@ -104,14 +137,8 @@ class JobRunner:
             await self._notify(job_id)
 
     async def _notify(self, job_id: str) -> None:
-        """Send a finished job with a ``callback_url`` to it, in the background."""
-        try:
-            job = await asyncio.to_thread(self._store.jobs.get, job_id)
-        except NotFoundError:
-            return
-        if job.callback_url and job.status in ("succeeded", "failed"):
-            body = job_resource(job).model_dump_json().encode()
-            self._callbacks.send(job.callback_url, body, f"segmentation.{job.status}")
+        """A job ended: its callback, if any, is in the outbox; send it now."""
+        self.callbacks.wake()
 
     async def _run(self, job_id: str) -> None:
         store = self._store
@@ -142,12 +169,21 @@ class JobRunner:
                 library.dof,
                 self._progress.reporter(job_id),
                 timeout=self._job_timeout,
+                retries=0,  # the job's own attempts, counted in SQLite, are the retries
             )
+        except asyncio.CancelledError:  # the server is stopping: this attempt did not fail
+            store.jobs.release(job_id)
+            raise
         except WorkerCrashedError as exc:
-            outcome = {
-                "ok": False,
-                "problem": make_problem(500, "worker-crashed", "Worker crashed", str(exc)),
-            }
+            self._progress.forget(job_id)
+            if job.attempts < MAX_ATTEMPTS:
+                logger.warning(
+                    "job %s: worker died (attempt %d); queued again", job_id, job.attempts
+                )
+                await asyncio.to_thread(store.jobs.release, job_id, keep_attempt=True)
+                self._queue.put_nowait(job_id)
+                return
+            outcome = {"ok": False, "problem": _attempts_problem(job.attempts, str(exc))}
         except JobTimeoutError as exc:
             problem = make_problem(
                 504, "job-timeout", "Job timed out", str(exc), timeout=exc.timeout

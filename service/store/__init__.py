@@ -1,4 +1,4 @@
-"""The SQLite store: libraries, primitives, recordings and jobs.
+"""The SQLite store: libraries, primitives, recordings, jobs and the callbacks outbox.
 
 Only the API process (or the CLI, when no server runs) writes. Arrays are stored as
 JSON (``Primitive.to_dict()``), never pickled.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from service.store.callbacks import CallbackRecord, CallbackRepository
 from service.store.database import SCHEMA_VERSION, Database, utc_now
 from service.store.errors import ConflictError, NotFoundError, StoreError
 from service.store.jobs import JobRepository
@@ -18,6 +19,7 @@ from service.store.records import JobRecord, LibraryRecord, PrimitiveRecord, Rec
 
 __all__ = [
     "SCHEMA_VERSION",
+    "CallbackRecord",
     "ConflictError",
     "Database",
     "JobRecord",
@@ -40,6 +42,7 @@ class Store:
         self.primitives = PrimitiveRepository(self.db)
         self.recordings = RecordingRepository(self.db)
         self.jobs = JobRepository(self.db)
+        self.callbacks = CallbackRepository(self.db)
 
     def ping(self) -> None:
         """Run ``SELECT 1``; raises :class:`sqlite3.Error` if the database cannot answer."""

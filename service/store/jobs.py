@@ -128,9 +128,27 @@ class JobRepository:
             ).fetchall()
         return [JobRecord.from_row(r) for r in rows], int(total)
 
-    def requeue_interrupted(self) -> list[str]:
-        """Put jobs left ``running`` back to ``queued``; return every queued id, oldest first."""
+    def requeue_interrupted(
+        self, max_attempts: int | None = None, problem: dict[str, Any] | None = None
+    ) -> tuple[list[str], list[str]]:
+        """Put jobs left ``running`` back to ``queued``; return every queued id, oldest first,
+        and the ids of those failed instead.
+
+        A job left running had its attempt cut short by the server's end; one that has
+        had ``max_attempts`` attempts fails with ``problem`` instead of running again.
+        """
         with self._db.transaction() as conn:
+            failed: list[str] = []
+            if max_attempts is not None:
+                rows = conn.execute(
+                    "SELECT id FROM jobs WHERE status = 'running' AND attempts >= ?",
+                    (max_attempts,),
+                ).fetchall()
+                failed = [row["id"] for row in rows]
+                conn.executemany(
+                    "UPDATE jobs SET status = 'failed', finished_at = ?, error = ? WHERE id = ?",
+                    [(utc_now(), json.dumps(problem or {}), job_id) for job_id in failed],
+                )
             conn.execute(
                 "UPDATE jobs SET status = 'queued', started_at = NULL, progress = 0"
                 " WHERE status = 'running'"
@@ -138,7 +156,17 @@ class JobRepository:
             rows = conn.execute(
                 "SELECT id FROM jobs WHERE status = 'queued' ORDER BY created_at, rowid"
             ).fetchall()
-        return [row["id"] for row in rows]
+        return [row["id"] for row in rows], failed
+
+    def release(self, job_id: str, *, keep_attempt: bool = False) -> None:
+        """Put a running job back to ``queued``: its worker died (``keep_attempt``), or the
+        server is stopping (then the attempt is not counted)."""
+        with self._db.transaction() as conn:
+            conn.execute(
+                "UPDATE jobs SET status = 'queued', started_at = NULL, progress = 0,"
+                " attempts = attempts - ? WHERE id = ? AND status = 'running'",
+                (0 if keep_attempt else 1, job_id),
+            )
 
     def start(self, job_id: str) -> tuple[JobRecord, list[PrimitiveRecord]]:
         """Mark a queued job running; return it with the library's primitives at this version.

@@ -42,6 +42,7 @@ def running_server_process(
         **os.environ,
         "DMPSEG_API_KEYS": KEY,
         "DMPSEG_CALLBACK_SECRET": SECRET,
+        "DMPSEG_CALLBACK_HOSTS": "127.0.0.1",  # the test receivers listen on loopback
         "DMPSEG_SEED_LIBRARIES": "false",
         "PYTHONPATH": str(ROOT),
         **env,

@@ -87,9 +87,28 @@ def test_finished_job_is_posted_signed_after_a_retry(http: httpx.Client) -> None
     assert headers["X-Dmpseg-Signature"] == f"sha256={expected}"
     assert headers["X-Dmpseg-Event"] == "segmentation.succeeded"
     sent = json.loads(body)
-    assert sent == wait_job(http, accepted.json()["id"])
+    job = wait_job(http, accepted.json()["id"])
+    assert sent == {k: v for k, v in job.items() if k != "callback"}
     assert sent["status"] == "succeeded" and sent["result"]["segments"]
     assert receiver.attempts == 2
+    job = _wait_delivered(http, job["id"])
+    assert job["callback"] == {
+        "url": receiver.url.split("?")[0],
+        "status": "delivered",
+        "attempts": 2,
+        "last_error": "HTTP 503",
+    }
+
+
+def _wait_delivered(http: httpx.Client, job_id: str, timeout: float = 30.0) -> dict:
+    """The job once its callback is no longer pending."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = http.get(f"/segmentations/{job_id}").json()
+        if job["callback"]["status"] != "pending":
+            return job
+        time.sleep(0.1)
+    raise TimeoutError(job_id)
 
 
 def test_callback_url_must_be_http_or_https(http: httpx.Client) -> None:

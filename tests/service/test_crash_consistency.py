@@ -37,7 +37,9 @@ MAX_WRITES = 300
 
 
 @contextlib.contextmanager
-def killable_server(db: Path, log: Path) -> Iterator[tuple[str, subprocess.Popen]]:
+def killable_server(
+    db: Path, log: Path, *, workers: int = 2, **env: str
+) -> Iterator[tuple[str, subprocess.Popen]]:
     """`dmpseg serve` on ``db`` in a new session; the caller may SIGKILL its group."""
     port = free_port()
     environment = {
@@ -45,8 +47,9 @@ def killable_server(db: Path, log: Path) -> Iterator[tuple[str, subprocess.Popen
         "DMPSEG_API_KEYS": KEY,
         "DMPSEG_SEED_LIBRARIES": "false",
         "PYTHONPATH": str(ROOT),
+        **env,
     }
-    command = serve_command(port, db, 2)
+    command = serve_command(port, db, workers)
     with log.open("ab") as log_file:
         process = subprocess.Popen(
             command, cwd=ROOT, env=environment, stderr=log_file, start_new_session=True
@@ -56,10 +59,10 @@ def killable_server(db: Path, log: Path) -> Iterator[tuple[str, subprocess.Popen
             wait_healthy(base, process)
             yield base, process
         finally:
-            _kill_group(process)
+            kill_group(process)
 
 
-def _kill_group(process: subprocess.Popen) -> None:
+def kill_group(process: subprocess.Popen) -> None:
     """SIGKILL the server's process group (it leads its own session) and reap it."""
     with contextlib.suppress(ProcessLookupError):
         os.killpg(process.pid, signal.SIGKILL)
@@ -182,7 +185,7 @@ def test_sigkill_mid_writes_keeps_the_file_whole_and_reruns_the_jobs(tmp_path: P
         writer.start()
         _wait_for_running(http)
         _wait_for_writes(written, 3)
-        _kill_group(process)
+        kill_group(process)
         stop.set()
         writer.join(timeout=30)
     before = _check_file(db)

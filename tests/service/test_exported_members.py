@@ -17,6 +17,7 @@ def test_store_exports() -> None:
     assert sorted(service.store.__all__) == sorted(
         [
             "SCHEMA_VERSION",
+            "CallbackRecord",
             "ConflictError",
             "Database",
             "JobRecord",

@@ -121,7 +121,7 @@ def test_interrupted_jobs_are_requeued_oldest_first(store: Store) -> None:
     store.jobs.start(first)
     store.jobs.start(third)
     store.jobs.fail(third, {"type": "x", "title": "x", "status": 422, "detail": "x"})
-    assert store.jobs.requeue_interrupted() == [first, second]
+    assert store.jobs.requeue_interrupted() == ([first, second], [])
     assert store.jobs.get(first).status == "queued"
 
 

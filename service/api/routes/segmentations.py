@@ -32,7 +32,7 @@ from service.api.schemas import (
 )
 from service.api.uploads import read_upload, store_recording
 from service.jobs import results
-from service.jobs.callbacks import check_callback_url
+from service.jobs.callbacks import check_callback_target, check_callback_url
 from service.jobs.documents import job_resource, summary_fields
 from service.jobs.options import (
     MAX_SECONDS,
@@ -99,6 +99,7 @@ async def create_segmentation(
         )
     key = _check_key(idempotency_key)
     callback = check_callback_url(callback_url, settings.callback_secret)
+    await check_callback_target(callback, runner.callbacks.policy)
     try:
         window = segment_window(min_duration, max_duration)
     except OptionError as exc:
@@ -235,7 +236,7 @@ def _check_streams(record: RecordingRecord, library: LibraryRecord, reader: dict
 )
 def get_segmentation(id: str, store: StoreDep, runner: RunnerDep) -> SegmentationPublic:
     """Status, progress and, when finished, the error or the segments."""
-    return job_resource(store.jobs.get(id), runner.progress(id))
+    return job_resource(store.jobs.get(id), runner.progress(id), store.callbacks.get(id))
 
 
 @router.get("", response_model=SegmentationList, summary="List recent segmentations")
