@@ -193,6 +193,8 @@ class CallbackOutbox:
     async def _post(self, url: str, body: bytes, event: str) -> tuple[str | None, bool]:
         """One POST to the checked address: ``(None, _)`` if delivered, else the error and
         whether it is worth retrying."""
+        if not self._secret:  # queued under a secret this server no longer has
+            return "not sent: the server has no DMPSEG_CALLBACK_SECRET to sign with", False
         try:
             target = await asyncio.to_thread(self.policy.check, url)
         except CallbackRefusedError as exc:
