@@ -29,8 +29,39 @@ _KIND_NUMBERS, _KIND_WHITESPACE, _KIND_EMPTY_CELLS = 0, 1, 2
 
 
 @dataclass(frozen=True)
+class Parsed:
+    """Every cell of the rows as float64, in two C-ordered arrays.
+
+    Attributes
+    ----------
+    main : ndarray, shape (n_rows, len(main_cols))
+        The file columns ``main_cols`` (the channels, given to the trajectory uncopied).
+    main_cols : list of int
+    other : ndarray, shape (n_rows, len(other_cols))
+        The other columns (time, frame...).
+    other_cols : list of int
+    width : int
+        Cells in the longest row; columns past it are empty.
+    """
+
+    main: NDArray[np.float64]
+    main_cols: list[int]
+    other: NDArray[np.float64]
+    other_cols: list[int]
+    width: int
+
+    def column(self, c: int) -> NDArray[np.float64] | None:
+        """A view of file column ``c`` (None past the widest row)."""
+        if c in self.main_cols:
+            return self.main[:, self.main_cols.index(c)]
+        if c in self.other_cols:
+            return self.other[:, self.other_cols.index(c)]
+        return None
+
+
+@dataclass(frozen=True)
 class Block:
-    """Data rows: cells as text (``rows``) or already parsed (``matrix``).
+    """Data rows: cells as text (``rows``) or already parsed (``parsed``).
 
     Attributes
     ----------
@@ -38,7 +69,7 @@ class Block:
         1-based physical line of each row.
     rows : list of list of str or None
         The stripped cells of each row (line-by-line reading).
-    matrix : ndarray of float64, shape (n_rows, width), or None
+    parsed : Parsed or None
         Every cell parsed, NaN where empty or past the end of a short row.
     decimal_comma : bool
         Cells use a decimal comma (line-by-line reading only).
@@ -46,7 +77,7 @@ class Block:
 
     line_nos: Sequence[int]
     rows: list[list[str]] | None = None
-    matrix: NDArray[np.float64] | None = None
+    parsed: Parsed | None = None
     decimal_comma: bool = False
 
     def __len__(self) -> int:
@@ -55,38 +86,44 @@ class Block:
     @property
     def width(self) -> int:
         """Cells in the longest row."""
-        if self.matrix is not None:
-            return int(self.matrix.shape[1])
+        if self.parsed is not None:
+            return self.parsed.width
         return max((len(r) for r in self.rows or []), default=0)
 
     def values(
         self, columns: list[int], names: list[str], *, decimal_comma: bool | None = None
     ) -> NDArray[np.float64]:
-        """The columns ``columns`` as float64, NaN where empty (errors name line and column)."""
+        """The columns ``columns`` as float64, NaN where empty (errors name line and column).
+
+        Parsed, the block's main columns come back as they are (a big table is not copied).
+        """
         comma = self.decimal_comma if decimal_comma is None else decimal_comma
-        if self.matrix is None:
+        parsed = self.parsed
+        if parsed is None:
             return parse_table(
                 self.rows or [], list(self.line_nos), columns, names, decimal_comma=comma
             )
-        run = list(range(columns[0], columns[0] + len(columns))) if columns else []
-        if columns and columns == run and run[-1] < self.matrix.shape[1]:
-            return self.matrix[:, run[0] : run[-1] + 1]  # a view: a big table is not copied
-        out = np.full((self.matrix.shape[0], len(columns)), np.nan)
+        if columns == parsed.main_cols:
+            return parsed.main
+        out = np.full((len(self), len(columns)), np.nan)
         for j, c in enumerate(columns):
-            if c < self.matrix.shape[1]:
-                out[:, j] = self.matrix[:, c]
+            view = parsed.column(c)
+            if view is not None:
+                out[:, j] = view
         return out
 
     def has_cells(self, column: int) -> bool:
         """Whether any row has a non-empty cell in ``column``."""
-        if self.matrix is None:
+        if self.parsed is None:
             return any(column < len(r) and r[column] for r in self.rows or [])
-        return column < self.matrix.shape[1] and bool(np.any(~np.isnan(self.matrix[:, column])))
+        view = self.parsed.column(column)
+        return view is not None and bool(np.any(~np.isnan(view)))
 
     def first_column(self) -> NDArray[np.float64] | None:
         """The first cell of every row as a number (decimal comma allowed), None if one is not."""
-        if self.matrix is not None:
-            return self.matrix[:, 0].copy()
+        if self.parsed is not None:
+            view = self.parsed.column(0)
+            return np.full(len(self), np.nan) if view is None else view.copy()
         try:
             cells = [parse_number(r[0].replace(",", ".")) for r in self.rows or []]
         except ValueError:
@@ -95,11 +132,19 @@ class Block:
 
     def with_row_index(self) -> Block:
         """A copy with the row's index (0, 1, ...) prepended as column 0."""
-        if self.matrix is None:
+        parsed = self.parsed
+        if parsed is None:
             rows = [[str(i), *r] for i, r in enumerate(self.rows or [])]
             return Block(self.line_nos, rows=rows, decimal_comma=self.decimal_comma)
-        index = np.arange(self.matrix.shape[0], dtype=np.float64)[:, None]
-        return Block(self.line_nos, matrix=np.hstack([index, self.matrix]))
+        index = np.arange(len(self), dtype=np.float64)[:, None]
+        shifted = Parsed(
+            parsed.main,
+            [c + 1 for c in parsed.main_cols],
+            np.hstack([index, parsed.other]),
+            [0, *(c + 1 for c in parsed.other_cols)],
+            parsed.width + 1,
+        )
+        return Block(self.line_nos, parsed=shifted)
 
 
 def data_block(
@@ -110,6 +155,8 @@ def data_block(
     skip: Skip = "empty",
     stop_at_blank: bool = False,
     decimal_comma: bool = False,
+    main: Sequence[int] | None = None,
+    others: Sequence[int] = (),
 ) -> Block:
     """The rows of ``lines[start:]`` split at ``delimiter``.
 
@@ -123,9 +170,13 @@ def data_block(
         Vicon block).
     decimal_comma : bool
         Cells write decimals with a comma (then read line by line).
+    main, others : sequence of int
+        For a parsed block: the columns to keep together, in this order (default: every
+        column not in ``others``), so that :meth:`Block.values` of exactly them is not a
+        copy.
     """
     if isinstance(lines, TextLines) and not decimal_comma:
-        fast = _parsed_block(lines, start, delimiter, skip, stop_at_blank)
+        fast = _parsed_block(lines, start, delimiter, skip, stop_at_blank, main, others)
         if fast is not None:
             return fast
     rows: list[list[str]] = []
@@ -145,7 +196,13 @@ def data_block(
 
 
 def _parsed_block(
-    lines: TextLines, start: int, delimiter: str, skip: Skip, stop_at_blank: bool
+    lines: TextLines,
+    start: int,
+    delimiter: str,
+    skip: Skip,
+    stop_at_blank: bool,
+    main: Sequence[int] | None,
+    others: Sequence[int],
 ) -> Block | None:
     """The compiled parse of ``lines[start:]``, or None where a cell is not a number."""
     from service.ingest import fastparse
@@ -166,14 +223,29 @@ def _parsed_block(
             chosen = chosen[chosen < chosen[0] + after[0]]
     width = int(cells[chosen].max()) if chosen.size else 0
     del cells, kinds, dropped
-    matrix = np.empty((chosen.size, width))
-    hard = np.empty((max(1024, matrix.size // 64), 2), dtype=np.int64)
+    main_cols = list(main) if main is not None else [c for c in range(width) if c not in others]
+    other_cols = [c for c in range(width) if c not in main_cols]
+    where = np.empty(width, dtype=np.int64)
+    for j, c in enumerate(main_cols):
+        if c < width:
+            where[c] = j
+    for j, c in enumerate(other_cols):
+        where[c] = -j - 1
+    matrix = np.empty((chosen.size, len(main_cols)))
+    for j, c in enumerate(main_cols):
+        if c >= width:  # a column the header names but no row reaches
+            matrix[:, j] = np.nan
+    rest = np.empty((chosen.size, len(other_cols)))
+    hard = np.empty((max(1024, (matrix.size + rest.size) // 64), 2), dtype=np.int64)
     status, _, n_hard = fastparse.parse_rows(
-        lines.buffer, starts, ends, chosen, delim, False, matrix, hard
+        lines.buffer, starts, ends, chosen, delim, False, matrix, hard, where=where, other=rest
     )
     if status != fastparse.PARSED:
         return None
     for row, column in hard[:n_hard]:
         cell = split_cells(lines[start + int(chosen[row])], delimiter)[int(column)]
-        matrix[row, column] = parse_number(cell)
-    return Block(chosen + start + 1, matrix=matrix)
+        j = int(where[column])
+        target, index = (matrix, j) if j >= 0 else (rest, -j - 1)
+        target[row, index] = parse_number(cell)
+    parsed = Parsed(matrix, main_cols, rest, other_cols, width)
+    return Block(chosen + start + 1, parsed=parsed)

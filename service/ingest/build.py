@@ -24,8 +24,13 @@ from service.ingest.units import metres_per_unit, normalize_unit
 Segment = tuple[NDArray[np.int64], NDArray[np.float64]]
 
 
-def build_trajectories(raw: RawStream, options: ReadOptions) -> list[Trajectory]:
+def build_trajectories(
+    raw: RawStream, options: ReadOptions, *, owned: bool = False
+) -> list[Trajectory]:
     """Clean, check and resample one stream.
+
+    ``owned``: the caller drops ``raw`` afterwards, so a trajectory may keep (and scale
+    in place) its positions array instead of a copy when no resampling is needed.
 
     Parameters
     ----------
@@ -61,7 +66,7 @@ def build_trajectories(raw: RawStream, options: ReadOptions) -> list[Trajectory]
         if len(pieces) > 1:
             piece_warnings.append(f"piece {i + 1} of {len(pieces)} after splitting at long gaps")
         try:
-            trajectories.append(_to_trajectory(raw, t, p, rate, piece_warnings))
+            trajectories.append(_to_trajectory(raw, t, p, rate, piece_warnings, owned=owned))
         except TooShortError as exc:
             if len(pieces) == 1:
                 raise
@@ -215,10 +220,12 @@ def _to_trajectory(
     pos: NDArray[np.float64],
     rate: float,
     warnings: list[str],
+    *,
+    owned: bool = False,
 ) -> Trajectory:
     if times.size < 2:
         raise TooShortError(f"{raw.name}: {times.size} samples; at least {MIN_SAMPLES} needed")
-    uniform = resample_uniform(times, pos, rate)
+    uniform = resample_uniform(times, pos, rate, reuse=owned)
     if uniform.times_ns.size < MIN_SAMPLES:
         raise TooShortError(
             f"{raw.name}: {(times[-1] - times[0]) / 1e9:g} s at {rate:g} Hz gives "
@@ -232,7 +239,7 @@ def _to_trajectory(
             "by linear interpolation"
         )
     factor = metres_per_unit(raw.source_units) if raw.source_units else None
-    positions = uniform.positions  # a new array: scaled in place, no second copy
+    positions = uniform.positions  # ours (new, or owned): scaled in place, no second copy
     if factor is not None:
         positions *= factor
     return Trajectory(

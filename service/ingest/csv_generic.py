@@ -60,7 +60,10 @@ def read_generic_csv(lines: Sequence[str], options: ReadOptions) -> Table:
     decimal_comma = delimiter == ";" and _uses_decimal_comma(
         [split_cells(ln, delimiter) for ln in head[1 if header is not None else 0 :]][:50]
     )
-    block = data_block(lines, start, delimiter, skip="whitespace", decimal_comma=decimal_comma)
+    clocks = _clock_columns(header) if header is not None else [0]
+    block = data_block(
+        lines, start, delimiter, skip="whitespace", decimal_comma=decimal_comma, others=clocks
+    )
     if len(block) < _MIN_ROWS:
         raise TooShortError(f"{len(block)} data row(s); a recording needs many more")
     width = block.width
@@ -85,6 +88,14 @@ def read_generic_csv(lines: Sequence[str], options: ReadOptions) -> Table:
         nominal_rate=options.rate if time_col is None else None,
         lines=np.asarray(line_nos, dtype=np.int64),
     )
+
+
+def _clock_columns(header: list[str]) -> list[int]:
+    """Columns the header names as time or frame (kept apart from the channels)."""
+    names = _column_names(header, len(header))
+    time = next((i for i, n in enumerate(names) if _TIME_NAME.match(n.strip())), None)
+    frame = next((i for i, n in enumerate(names) if _FRAME_NAME.match(n.strip())), None)
+    return [c for c in (time, frame) if c is not None]
 
 
 def _head_lines(lines: Sequence[str], first: int, n: int = 51) -> list[str]:

@@ -261,10 +261,10 @@ def _parse_cell(buf, a, e, comma, pow10, five_high, five_low):  # pragma: no cov
 
 @njit(cache=True, nogil=True)
 def _parse_rows(
-    buf, starts, ends, rows, delim, comma, out, hard, pow10, five_high, five_low
-):  # pragma: no cover
+    buf, starts, ends, rows, delim, comma, where, out, other, hard, pow10, five_high, five_low
+):  # pragma: no cover - compiled
     n_hard = 0
-    width = out.shape[1]
+    width = where.shape[0]
     for k in range(rows.shape[0]):
         line = rows[k]
         a = starts[line]
@@ -284,13 +284,21 @@ def _parse_rows(
                     hard[n_hard, 0] = k
                     hard[n_hard, 1] = c
                     n_hard += 1
-                out[k, c] = value
+                j = where[c]
+                if j >= 0:
+                    out[k, j] = value
+                else:
+                    other[k, -j - 1] = value
             c += 1
             if e >= end:
                 break
             a = e + 1
         while c < width:  # a short row: the cells it lacks are empty
-            out[k, c] = np.nan
+            j = where[c]
+            if j >= 0:
+                out[k, j] = np.nan
+            else:
+                other[k, -j - 1] = np.nan
             c += 1
     return PARSED, -1, n_hard
 
@@ -304,15 +312,36 @@ def parse_rows(
     comma: bool,
     out: np.ndarray,
     hard: np.ndarray,
+    *,
+    where: np.ndarray | None = None,
+    other: np.ndarray | None = None,
 ) -> tuple[int, int, int]:
-    """Parse the cells of lines ``rows`` into ``out`` (one row per line, NaN where empty).
+    """Parse the cells of lines ``rows`` (one output row per line, NaN where empty).
 
-    Returns ``(status, row, n_hard)``: :data:`PARSED`, or :data:`NOT_A_NUMBER` /
-    :data:`TOO_MANY_HARD` at ``row``; ``hard[:n_hard]`` holds ``(row, column)`` of each
-    cell left to ``float``.
+    Cell ``c`` of a line goes to ``out[:, where[c]]`` when ``where[c] >= 0``, else to
+    ``other[:, -where[c] - 1]`` (default: every cell to ``out``, ``where = range(width)``);
+    cells past ``len(where)`` are checked but not kept. Returns ``(status, row, n_hard)``:
+    :data:`PARSED`, or :data:`NOT_A_NUMBER` / :data:`TOO_MANY_HARD` at ``row``;
+    ``hard[:n_hard]`` holds ``(row, column)`` of each cell left to ``float``.
     """
+    if where is None:
+        where = np.arange(out.shape[1], dtype=np.int64)
+    if other is None:
+        other = np.empty((out.shape[0], 0))
     status, row, n_hard = _parse_rows(
-        buf, starts, ends, rows, np.uint8(delim), comma, out, hard, _POW10, _FIVE_HIGH, _FIVE_LOW
+        buf,
+        starts,
+        ends,
+        rows,
+        np.uint8(delim),
+        comma,
+        where,
+        out,
+        other,
+        hard,
+        _POW10,
+        _FIVE_HIGH,
+        _FIVE_LOW,
     )
     return int(status), int(row), int(n_hard)
 

@@ -41,7 +41,7 @@ def read_optitrack(lines: Sequence[str], options: ReadOptions) -> Table:
     header = _header_rows(lines[1:axis_index])
     axes = split_cells(lines[axis_index], ",")
     columns = _position_columns(header, axes)
-    block = data_block(lines, axis_index + 1, ",")
+    block = data_block(lines, axis_index + 1, ",", main=sorted(columns))
     rate = positive_rate(meta.get("Export Frame Rate", ""), "line 1 (Export Frame Rate)")
     rate = rate or positive_rate(meta.get("Capture Frame Rate", ""), "line 1")
     time_col = 1 if len(axes) > 1 and axes[1].lower().startswith("time") else None

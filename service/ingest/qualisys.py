@@ -44,7 +44,7 @@ def read_qualisys(lines: Sequence[str], options: ReadOptions) -> Table:
     else:
         columns = _columns_from_names(keys.get("MARKER_NAMES", []))
         frame_col, time_col, start = None, None, first
-    block = data_block(lines, start, "\t")
+    block = data_block(lines, start, "\t", main=sorted(columns))
     if frame_col is None and time_col is None:
         block = block.with_row_index()
         columns = {c + 1: v for c, v in columns.items()}

@@ -70,7 +70,8 @@ def read_trajectories(
     else:
         raw = select_from_table(_read_table(decoded, fmt, options), options)
         del decoded  # the lines of a big file are not needed past here
-    return tuple(build_trajectories(raw, options))
+    # the table (and its stream) are dropped here: a trajectory may keep their array
+    return tuple(build_trajectories(raw, options, owned=True))
 
 
 def read_trajectory(data: bytes, options: ReadOptions = DEFAULT_OPTIONS) -> Trajectory:

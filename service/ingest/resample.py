@@ -132,7 +132,7 @@ def grid_size(span_ns: int, rate: float) -> int:
 
 
 def resample_uniform(
-    times_ns: NDArray[np.int64], positions: NDArray[np.float64], rate: float
+    times_ns: NDArray[np.int64], positions: NDArray[np.float64], rate: float, *, reuse: bool = False
 ) -> UniformSamples:
     """Linearly interpolate every channel onto a uniform grid from the first to the last time.
 
@@ -143,6 +143,9 @@ def resample_uniform(
         NaN marks a missing value; each channel needs a finite first and last value.
     rate : float
         Grid rate in Hz.
+    reuse : bool
+        When the samples already lie on the grid, return ``positions`` itself (if
+        C-contiguous float64) rather than a copy: the caller gives the array up.
     """
     t0 = int(times_ns[0])
     n = grid_size(int(times_ns[-1]) - t0, rate)
@@ -155,7 +158,8 @@ def resample_uniform(
         # already on the grid with every value: interpolation would return the samples,
         # and every grid point has its sample (a big recording is copied once, no more)
         del rel, grid_rel, offsets, complete
-        out = np.array(positions, dtype=np.float64, order="C")
+        kept = reuse and positions.dtype == np.float64 and positions.flags.c_contiguous
+        out = positions if kept else np.array(positions, dtype=np.float64, order="C")
         return UniformSamples(grid, out, np.zeros(n, dtype=bool))
     else:
         out = np.empty((n, positions.shape[1]), dtype=np.float64)

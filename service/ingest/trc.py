@@ -43,11 +43,12 @@ def read_trc(lines: Sequence[str], options: ReadOptions) -> Table:
     axes = split_cells(lines[4], delimiter)
     if not names or names[0].lower().rstrip("#") != "frame":
         raise MalformedFileError(f"TRC line 4 should start 'Frame#', got {names[:1]}")
-    block = data_block(lines, 5, delimiter)
+    columns = _columns(names, axes)
+    block = data_block(lines, 5, delimiter, main=sorted(columns))
     rate = positive_rate(meta.get("DataRate", ""), "line 3 (DataRate)")
     return marker_table(
         block,
-        _columns(names, axes),
+        columns,
         frame_col=0,
         time_col=1,
         rate=rate,

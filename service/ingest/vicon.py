@@ -45,10 +45,11 @@ def read_vicon(lines: Sequence[str], options: ReadOptions) -> Table:
     units = [u for u in split_cells(lines[start + 4], ",")[2:] if u]
     if not axes or axes[0].lower() != "frame":
         raise MalformedFileError(f"line {start + 4} should start 'Frame,Sub Frame', got {axes[:2]}")
-    block = data_block(lines, start + 5, ",", stop_at_blank=True)
+    columns = _columns(names, axes)
+    block = data_block(lines, start + 5, ",", stop_at_blank=True, main=sorted(columns))
     return marker_table(
         block,
-        _columns(names, axes),
+        columns,
         frame_col=0,
         time_col=None,
         rate=rate,

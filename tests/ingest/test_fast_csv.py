@@ -116,7 +116,7 @@ def test_a_big_clean_file_is_parsed_in_one_pass() -> None:
     data = ("\n".join(lines) + "\n").encode()
     decoded = decode_text(data)
     block = data_block(decoded.lines, 1, ",", skip="whitespace")
-    assert block.matrix is not None and block.matrix.shape == (80_000, 3)
+    assert block.parsed is not None and block.parsed.main.shape == (80_000, 3)
     trajectory = read_trajectory(data)
     assert trajectory.n_samples == 80_000
     assert trajectory.positions[123, 0] == float(f"{np.sin(123 / 50):.6f}")
