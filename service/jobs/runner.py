@@ -32,7 +32,8 @@ from service.store import NotFoundError, Store
 
 logger = logging.getLogger(__name__)
 
-#: Worker deaths (or server stops while it ran) after which a job fails as worker-crashed.
+#: Attempts ended by a worker's death (or the server's, while the job ran) after which a
+#: job fails as worker-crashed. With Dask, one attempt is the scheduler's allowed-failures.
 MAX_ATTEMPTS = 3
 
 
@@ -40,7 +41,7 @@ def _attempts_problem(attempts: int, cause: str = "") -> dict:
     """The ``worker-crashed`` problem of a job whose every attempt killed its worker."""
     detail = (
         f"the worker running this job died in each of its {attempts} attempts"
-        " (or the server stopped while it ran); it is not run again"
+        " (or the server was killed while it ran); it is not run again"
     )
     return make_problem(
         500,
@@ -83,7 +84,7 @@ class JobRunner:
         )
         if poisoned:
             logger.warning(
-                "%d job(s) were running at %d stops of the server: failed as worker-crashed",
+                "%d job(s) were running when the server died, %d times: failed as worker-crashed",
                 len(poisoned),
                 MAX_ATTEMPTS,
             )
