@@ -9,6 +9,7 @@ tasks, so importing the service does not load them.
 from __future__ import annotations
 
 import logging
+import math
 import traceback
 from collections.abc import Callable
 from typing import Any
@@ -189,9 +190,19 @@ def _segment_parts(
     parts = place(trajectories)
     segments: list[dict[str, Any]] = []
     learned: list[Any] = []
+    notes: list[str] = []
     total = sum(parts.lengths)
     done = 0
+    shortest = int(math.ceil(segment_options.min_duration * trajectories[0].sample_rate)) + 1
     for index, (trajectory, offset) in enumerate(zip(trajectories, parts.offsets, strict=True)):
+        if len(trajectories) > 1 and trajectory.n_samples < shortest:
+            notes.append(
+                f"part {index + 1} of {len(trajectories)} "
+                f"({(trajectory.n_samples - 1) * trajectory.dt:.3f} s) is shorter than the "
+                f"shortest segment ({segment_options.min_duration:g} s): not segmented"
+            )
+            done += trajectory.n_samples
+            continue
         result = engine.segment(
             trajectory.positions,
             trajectory.dt,
@@ -211,8 +222,11 @@ def _segment_parts(
             moved = shifted_segment(segment.to_dict(), offset, parts.dt)
             moved["primitive_key"] = keys.get(moved["primitive_key"], moved["primitive_key"])
             segments.append(moved)
+    if not segments:  # every part too short: the engine says why for the longest
+        longest = max(trajectories, key=lambda t: t.n_samples)
+        engine.segment(longest.positions, longest.dt, library, segment_options)
     part_docs, gap_docs = parts.documents()
-    warnings = [w for t in trajectories for w in t.warnings]
+    warnings = [w for t in trajectories for w in t.warnings] + notes
     return {
         "segments": segments,
         "learned": [{"key": p.key, "parameters": p.to_dict()} for p in learned],

@@ -124,6 +124,32 @@ async def test_split_csv_segments_each_part_in_the_whole_time_base(client, helpe
     assert plot.status_code == 200 and plot.content.startswith(b"\x89PNG")
 
 
+@pytest.mark.usefixtures("needs_engine")
+async def test_a_part_shorter_than_the_shortest_segment_is_left_out_with_a_warning(
+    client, helpers
+) -> None:
+    """A 0.1 s piece after a second gap is listed as a part, covered by no segment, and
+    named in the warnings; the other parts are segmented."""
+    await helpers.import_trained_drawing_library(client)
+    rows = gapped_csv(1.0).decode().splitlines()
+    last = float(rows[-1].split(",")[0])
+    x, y = rows[-1].split(",")[1:]
+    tail = [f"{last + 1.0 + i / 100:.4f},{x},{y}" for i in range(11)]
+    data = ("\n".join(rows + tail) + "\n").encode()
+    response = await client.post(
+        "/segmentations",
+        data={"library": "draw", "split": "true", "max_gap": "0.5"},
+        files={"file": ("gaps.csv", data)},
+    )
+    job = await helpers.wait_for_job(client, response.headers["location"])
+    assert job["status"] == "succeeded", job["error"]
+    result = job["result"]
+    assert len(result["parts"]) == 3 and len(result["gaps"]) == 2
+    short = result["parts"][2]
+    assert not any(short["start"] <= s["start"] < short["end"] for s in result["segments"])
+    assert any("part 3 of 3" in w and "not segmented" in w for w in result["warnings"])
+
+
 async def test_gap_refused_without_split_names_the_fields(client) -> None:
     """Without split the CSV hole is a 422 gap-too-long naming max_gap and split."""
     response = await client.post(
