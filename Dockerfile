@@ -25,6 +25,8 @@ RUN pip install ".${EXTRAS:+[$EXTRAS]}"
 ENV NUMBA_CACHE_DIR=/home/dmpseg/.cache/numba
 USER dmpseg
 RUN python -c "import engine; print(f'kernels compiled in {engine.warm_up():.1f} s')"
+# and the compiled CSV parser of the readers (used for files of 1 MB and more)
+RUN python -c "from service.ingest import fastparse; fastparse.warm_up()"
 VOLUME ["/data"]
 EXPOSE 8000
 
