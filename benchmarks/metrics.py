@@ -9,6 +9,12 @@
   segment of another primitive may carry that label.
 * A sequence is correct when all its boundaries and labels are, and the number of
   predicted segments equals the number of true ones.
+
+Novelty is counted apart from accuracy (:func:`novelty_counts`): a learned primitive is
+*false novelty* when it labels no occurrence of the missing primitive (with a complete
+library every learned primitive is), and an occurrence of the missing primitive is
+*missed* when the segment labelling it is not a learned one. Confusions
+(:func:`confusions`) pair each true label with the label of the segment assigned to it.
 """
 
 from __future__ import annotations
@@ -50,11 +56,7 @@ def score_sequence(
     pred_ends = np.array([s.end for s in predicted])
     true_ends = list(boundaries[1:])
     cuts_ok = sum(bool(np.any(np.abs(pred_ends - t) <= tol)) for t in true_ends)
-    assigned = []
-    for i in range(len(labels)):
-        a, b = boundaries[i], boundaries[i + 1]
-        overlap = [max(0, min(b, s.end) - max(a, s.start)) for s in predicted]
-        assigned.append(predicted[int(np.argmax(overlap))])
+    assigned = assign_segments(predicted, boundaries)
     learned_for_missing = {
         s.primitive_key for s, lab in zip(assigned, labels, strict=True) if lab == missing
     }
@@ -70,3 +72,75 @@ def score_sequence(
             seg_ok += s.learned and len(learned_for_missing) == 1 and not clash
     full = cuts_ok == len(true_ends) and seg_ok == len(labels) and len(predicted) == len(labels)
     return Score(full, cuts_ok, len(true_ends), seg_ok, len(labels))
+
+
+def assign_segments(predicted: Sequence[Segment], boundaries: Sequence[int]) -> list[Segment]:
+    """The predicted segment that overlaps each true segment most (the first on a tie).
+
+    ``boundaries`` are ``0, cuts..., n``; returns one segment per true segment.
+    """
+    out = []
+    for a, b in zip(boundaries[:-1], boundaries[1:], strict=True):
+        overlap = [max(0, min(b, s.end) - max(a, s.start)) for s in predicted]
+        out.append(predicted[int(np.argmax(overlap))])
+    return out
+
+
+@dataclass(frozen=True)
+class Novelty:
+    """What learning did in one sequence.
+
+    Attributes
+    ----------
+    learned : int
+        Primitives learned.
+    false : int
+        Learned primitives that label no occurrence of the missing primitive (all of
+        them when nothing is missing).
+    occurrences : int
+        Occurrences of the missing primitive (0 when nothing is missing).
+    missed : int
+        Occurrences of the missing primitive whose segment is not a learned one.
+    """
+
+    learned: int
+    false: int
+    occurrences: int
+    missed: int
+
+
+def novelty_counts(
+    predicted: Sequence[Segment],
+    learned_keys: Sequence[str],
+    boundaries: Sequence[int],
+    labels: Sequence[str],
+    *,
+    missing: str | None = None,
+) -> Novelty:
+    """False and missed novelty of one segmentation.
+
+    ``learned_keys`` are the keys of the primitives the run learned
+    (``result.learned``); an occurrence is labelled by the segment
+    :func:`assign_segments` gives it.
+    """
+    assigned = assign_segments(predicted, boundaries)
+    carriers = [s for s, lab in zip(assigned, labels, strict=True) if lab == missing]
+    keys_for_missing = {s.primitive_key for s in carriers if s.learned}
+    false = sum(k not in keys_for_missing for k in learned_keys)
+    missed = sum(not s.learned for s in carriers)
+    return Novelty(len(learned_keys), false, len(carriers), missed)
+
+
+#: The predicted label of a true segment labelled by a learned primitive.
+NEW_LABEL = "new"
+
+
+def confusions(
+    predicted: Sequence[Segment], boundaries: Sequence[int], labels: Sequence[str]
+) -> list[tuple[str, str]]:
+    """``(true label, predicted label)`` per true segment; learned labels are ``NEW_LABEL``."""
+    assigned = assign_segments(predicted, boundaries)
+    return [
+        (lab, NEW_LABEL if s.learned else s.primitive_name)
+        for s, lab in zip(assigned, labels, strict=True)
+    ]
