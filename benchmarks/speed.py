@@ -15,9 +15,13 @@ Sections:
     DMP global search (``SegmentOptions(learn=False)``) on the paper-style 2D sequences
     of :mod:`benchmarks.table2` (seed 0, 10 drawing primitives) and on the 3D coffee
     sequences of :mod:`fixtures.kitchen` (60 Hz, 7 primitives): samples per second =
-    samples / seconds over all sequences. *Steady* keeps the engine's cache of response
-    banks (:func:`engine.matching.matcher.cached_entry`) warm, as a service worker with a fixed
-    library sees it; *cold* clears it before every sequence.
+    samples / seconds over all sequences. *Steady* keeps the engine's memos warm (stack
+    entries of :func:`engine.matching.matcher.cached_entry`, factor tables and stacked
+    libraries of :mod:`engine.matching.bank_stack`, the shared transitions and basis
+    activations of :mod:`engine.matching.response`), as a service worker with a fixed
+    library sees them; *cold* clears all of them before every sequence
+    (:func:`clear_engine_memos`), as a fresh worker has none (its compiled kernels are
+    loaded by :func:`engine.warm_up` either way).
 ``dtw``
     On the same 2D sequences and candidate nodes: (a) DMP global search, (b) our DTW
     baseline (``method="dtw"``, compiled double loop), (c) the same sequential DTW
@@ -58,7 +62,9 @@ from pathlib import Path
 import numpy as np
 
 import engine
+import engine.matching.bank_stack
 import engine.matching.matcher
+import engine.matching.response
 from benchmarks.speed_dtw import dtaidistance_backend, dtw_pairs, nodes_of, sequential_match
 from benchmarks.speed_memory import MEMORY_DT, kitchen_library
 from benchmarks.table2 import build_sequences
@@ -92,6 +98,31 @@ def _segment(y: np.ndarray, dt: float, library: Sequence[engine.Primitive], **op
     return engine.segment(y, dt, list(library), engine.SegmentOptions(learn=False, **options))
 
 
+def engine_memos() -> list:
+    """The engine's memos that outlive a segmentation: what a fresh worker has not built.
+
+    The stack entries of the matcher, the factor tables and stacked libraries of the
+    bank stacks (:class:`engine.matching.memo.Memo`), and the ``lru_cache`` of the
+    shared transitions and basis activations.
+    """
+    return [
+        engine.matching.matcher._entries,
+        engine.matching.bank_stack._factors,
+        engine.matching.bank_stack._stacks,
+        engine.matching.response._transitions,
+        engine.matching.response._activations,
+    ]
+
+
+def clear_engine_memos() -> None:
+    """Empty every memo of :func:`engine_memos` (``clear`` or ``cache_clear``)."""
+    for memo in engine_memos():
+        if hasattr(memo, "cache_clear"):
+            memo.cache_clear()
+        else:
+            memo.clear()
+
+
 def time_sequences(
     library: Sequence[engine.Primitive],
     recordings: Sequence[np.ndarray],
@@ -103,7 +134,7 @@ def time_sequences(
 ) -> dict:
     """Median total seconds over ``repeats`` passes over ``recordings`` (one warm-up pass first).
 
-    ``cold`` clears the cache of response banks before every recording.
+    ``cold`` clears every engine memo before every recording (:func:`clear_engine_memos`).
     """
     if not cold:
         for y in recordings:
@@ -113,7 +144,7 @@ def time_sequences(
         total = 0.0
         for y in recordings:
             if cold:
-                engine.matching.matcher._entries.clear()
+                clear_engine_memos()
             total += _time(lambda y=y: _segment(y, dt, library, **options))
         totals.append(total)
     samples = int(sum(y.shape[0] for y in recordings))
@@ -318,7 +349,7 @@ def run_scaling(args, seqs, report) -> None:
     steady = [_per_recording(full[:k], recs, dt, args) for k in LIBRARY_SIZES]
     cold = [_per_recording(full[:k], recs, dt, args, cold=True) for k in LIBRARY_SIZES]
     out["library"] = _scaling_table(
-        f"library size ({len(recs)} recordings; the bank cache holds "
+        f"library size ({len(recs)} recordings; the stack-entry memo holds "
         f"{engine.matching.matcher.ENTRY_CACHE_SIZE} primitives, so larger libraries run cold)",
         "primitives",
         LIBRARY_SIZES,
