@@ -105,20 +105,6 @@ def make_csv() -> Callable[..., bytes]:
     return build_csv
 
 
-def engine_ready() -> bool:
-    """Whether the engine's public functions have landed."""
-    import engine
-
-    return all(hasattr(engine, f) for f in ("segment", "train_primitive", "rollout"))
-
-
-@pytest.fixture
-def needs_engine() -> None:
-    """Skip the test until ``engine.segment``, ``train_primitive`` and ``rollout`` exist."""
-    if not engine_ready():
-        pytest.skip("engine API not there yet")
-
-
 def build_sequence_csv(
     names: tuple[str, ...] = ("line", "semicircle-up", "squiggle-h"), seed: int = 1
 ) -> bytes:

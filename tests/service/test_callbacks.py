@@ -69,7 +69,6 @@ def http(tmp_path_factory: pytest.TempPathFactory) -> Iterator[httpx.Client]:
         yield c
 
 
-@pytest.mark.usefixtures("needs_engine")
 def test_finished_job_is_posted_signed_after_a_retry(http: httpx.Client) -> None:
     """The receiver gets the job resource, its HMAC verifies, and a 503 was retried."""
     receiver = Receiver()

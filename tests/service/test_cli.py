@@ -58,7 +58,6 @@ def test_serve_options_parse() -> None:
     assert (args.host, args.port, args.db, args.workers) == ("0.0.0.0", 9000, "x.db", 3)
 
 
-@pytest.mark.usefixtures("needs_engine")
 def test_segment_stores_a_job_and_prints_json(
     tmp_path: Path,
     make_csv: Callable[..., bytes],

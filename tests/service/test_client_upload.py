@@ -27,8 +27,6 @@ from tests.service.live_server import (
 )
 from tests.service.test_e2e_server import ROOT
 
-pytestmark = pytest.mark.usefixtures("needs_engine")
-
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:

@@ -23,14 +23,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import pytest
 
 from service.client.local_server import free_port, serve_command, wait_healthy
-from tests.service.conftest import build_sequence_csv, engine_ready
+from tests.service.conftest import build_sequence_csv
 from tests.service.live_server import KEY, http_client, import_drawing_library, wait_job
 from tests.service.test_e2e_server import ROOT
-
-pytestmark = pytest.mark.skipif(not engine_ready(), reason="engine API not there yet")
 
 #: Most libraries the writer thread creates before it stops on its own.
 MAX_WRITES = 300

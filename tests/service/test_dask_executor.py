@@ -123,7 +123,6 @@ def test_missing_extra_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -
         _distributed()
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_app_on_dask_segments_and_is_ready(
     scheduler: str,
     executor: DaskExecutor,

@@ -111,7 +111,6 @@ def test_bad_inputs_are_problems_not_500s(http: httpx.Client) -> None:
     assert http.post("/segmentations", data={"library": "x"}).status_code in (404, 422)
 
 
-@pytest.mark.usefixtures("needs_engine")
 def test_train_list_segment_csv_and_mcap(
     http: httpx.Client, drawing_csv: bytes, make_mcap: Callable[..., bytes]
 ) -> None:

@@ -60,7 +60,6 @@ async def test_ready_is_503_naming_the_executor_without_workers(
         assert "executor (local)" in problem["detail"] and problem["database"] == "ok"
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_job_past_the_time_limit_fails_with_job_timeout_and_the_pool_goes_on(
     make_settings: Callable[..., Settings], drawing_csv: bytes, helpers: Any
 ) -> None:

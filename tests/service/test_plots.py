@@ -121,7 +121,6 @@ async def _segment(client: httpx.AsyncClient, helpers: Any, data: bytes) -> dict
 
 
 @pytest.mark.anyio
-@pytest.mark.usefixtures("needs_engine")
 async def test_segmentation_plot_endpoints_return_png_and_svg(
     client: httpx.AsyncClient, drawing_csv: bytes, helpers: Any
 ) -> None:
@@ -139,7 +138,6 @@ async def test_segmentation_plot_endpoints_return_png_and_svg(
 
 
 @pytest.mark.anyio
-@pytest.mark.usefixtures("needs_engine")
 async def test_plot_shows_the_current_name_of_a_renamed_learned_primitive(
     client: httpx.AsyncClient, drawing_csv: bytes, helpers: Any
 ) -> None:
@@ -222,7 +220,6 @@ def test_page_fetches_nothing_from_the_internet() -> None:
         assert "http://" not in text and "https://" not in text, path.name
 
 
-@pytest.mark.usefixtures("needs_engine")
 def test_cli_segment_writes_the_plot(tmp_path: Path, drawing_csv: bytes) -> None:
     """`dmpseg segment --plot out.png` writes a PNG, `--plot out.svg` an SVG."""
     from service.cli import main

@@ -109,7 +109,6 @@ async def test_multipart_training_needs_demonstrations(client: httpx.AsyncClient
     assert "demonstrations" in response.json()["detail"]
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_training_from_csv_files_creates_a_primitive(
     client: httpx.AsyncClient, make_csv: Callable[..., bytes]
 ) -> None:
@@ -131,7 +130,6 @@ async def test_training_from_csv_files_creates_a_primitive(
     )
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_training_with_unreadable_file_is_415(client: httpx.AsyncClient) -> None:
     """Random bytes as a demonstration answer 415 (unknown format), not 500."""
     await client.post("/libraries", json={"name": "a", "dof": 2})
@@ -140,7 +138,6 @@ async def test_training_with_unreadable_file_is_415(client: httpx.AsyncClient) -
     assert response.status_code == 415, response.text
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_rollout_goes_from_start_to_goal(
     client: httpx.AsyncClient, make_primitive: Callable[..., Primitive]
 ) -> None:

@@ -22,8 +22,6 @@ from tests.service.live_server import (
     wait_job,
 )
 
-pytestmark = pytest.mark.usefixtures("needs_engine")
-
 
 @pytest.fixture(scope="module")
 def http(tmp_path_factory: pytest.TempPathFactory) -> Iterator[httpx.Client]:

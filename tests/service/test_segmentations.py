@@ -76,7 +76,6 @@ async def test_job_whose_reading_fails_ends_failed_with_a_problem(
     assert [item["id"] for item in listed["items"]] == [job["id"]]
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_segments_cover_the_recording_and_name_library_primitives(
     client: httpx.AsyncClient, drawing_csv: bytes, helpers: Any
 ) -> None:
@@ -101,7 +100,6 @@ async def test_segments_cover_the_recording_and_name_library_primitives(
     assert result["learned_primitives"] == []
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_learned_primitives_join_the_library(
     client: httpx.AsyncClient, drawing_csv: bytes, helpers: Any
 ) -> None:
@@ -130,7 +128,6 @@ async def test_learned_primitives_join_the_library(
     assert renamed.json()["name"] == "stroke"
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_job_queued_at_shutdown_completes_after_restart(
     make_settings: Callable[..., Settings], drawing_csv: bytes, helpers: Any
 ) -> None:
@@ -151,7 +148,7 @@ async def test_job_queued_at_shutdown_completes_after_restart(
 
 
 async def test_empty_database_is_seeded_with_the_fixture_libraries(
-    make_settings: Callable[..., Settings], needs_engine: None, helpers: Any
+    make_settings: Callable[..., Settings], helpers: Any
 ) -> None:
     """With seeding on, an empty database starts with drawing-2d (and kitchen-3d once its
     fixture exists), each holding trained primitives."""
