@@ -11,12 +11,20 @@ from engine.segmentation.pipeline import segment
 from engine.segmentation.replay import reproduce_segment
 from engine.segmentation.result import SegmentOptions
 from fixtures import drawing
+from fixtures.sequences import make_sequence
 
 from .conftest import SEQUENCE_SEEDS
 
 DT = drawing.DT
 #: A cut is right when within 0.1 s of the true one (Table 2's tolerance).
 TOLERANCE = int(round(0.1 / DT))
+#: Seed of the held-out library, instances and sequences of the accuracy tests below: not
+#: one of the seeds 0-9 the benchmarks report and the engine's constants are chosen on
+#: (nor 10-15 of tests/benchmarks/test_accuracy.py).
+HELD_OUT = 20
+#: Sequences ``make_sequence(..., default_rng([HELD_OUT, k]))`` for these ``k``; all ten
+#: are tested, none chosen for passing.
+HELD_OUT_CASES = tuple(range(10))
 
 
 def _check_partition(result, n: int) -> None:
@@ -53,13 +61,28 @@ def test_segments_are_sorted_contiguous_and_cover_the_recording(
     _check_partition(global_results[seed], paper_sequence(seed).positions.shape[0])
 
 
-def test_global_search_recovers_labels_and_cuts(global_results, paper_sequence):
-    """On 3 fixed paper-style sequences: all labels right; >= 2 of 3 with every cut in 0.1 s."""
-    correct = [_fully_correct(global_results[s], paper_sequence(s)) for s in SEQUENCE_SEEDS]
-    for s in SEQUENCE_SEEDS:
-        assert _labels(global_results[s]) == list(paper_sequence(s).labels), s
-        assert not any(seg.learned for seg in global_results[s].segments)
-    assert sum(correct) >= 2, correct
+@pytest.fixture(scope="module")
+def held_out_library():
+    """The ten drawing primitives trained on the demonstrations of seed HELD_OUT."""
+    demos, dt = drawing.library_demonstrations(HELD_OUT)
+    return [train_primitive(v, dt, name=k) for k, v in demos.items()]
+
+
+@pytest.fixture(scope="module")
+def held_out_sequence():
+    """``held_out_sequence(k)``: paper-style sequence k of held-out instances of HELD_OUT."""
+    instances = drawing.test_instances(HELD_OUT)
+    return lambda k: make_sequence(instances, DT, np.random.default_rng([HELD_OUT, k]))
+
+
+@pytest.mark.parametrize("k", HELD_OUT_CASES)
+def test_global_search_gets_every_held_out_sequence_right(held_out_library, held_out_sequence, k):
+    """Default options, complete library: every label and cut right, nothing learned."""
+    seq = held_out_sequence(k)
+    r = segment(seq.positions, DT, held_out_library)
+    _check_partition(r, seq.positions.shape[0])
+    assert _fully_correct(r, seq), (_cuts(r), _labels(r), seq.cuts, seq.labels)
+    assert r.learned == () and not any(s.learned for s in r.segments)
 
 
 def test_result_reports_candidates_and_their_scores(global_results, paper_sequence):
@@ -130,41 +153,45 @@ def test_dtw_method_runs_and_covers(drawing_library, paper_sequence):
     assert r.learned == ()
 
 
-def _occurrence_segments(result, seq, name):
-    """The predicted segment that overlaps each true occurrence of ``name`` most."""
-    b = seq.boundaries
-    out = []
-    for i, lab in enumerate(seq.labels):
-        if lab == name:
-            ov = [max(0, min(b[i + 1], s.end) - max(b[i], s.start)) for s in result.segments]
-            out.append(result.segments[int(np.argmax(ov))])
-    return out
+#: Held-out cases the engine gets wrong today, with what goes wrong; strict, so a fix
+#: shows up as an XPASS failure and the mark is removed.
+LEARN_FAILS = {
+    0: "semicircle-lt twice in a row, missing: learned as one primitive over both (cut lost)",
+    7: "squiggle-long twice in a row, missing: learned as two primitives, one swallowing the "
+    "next segment",
+    8: "semicircle-up twice in a row, missing: learned as one primitive over both (cut lost)",
+}
 
 
-def _learn_run(drawing_library, seq, missing, search):
-    lib = [p for p in drawing_library if p.name != missing]
-    return segment(seq.positions, DT, lib, SegmentOptions(learn=True, search=search))
-
-
-#: (sequence seed, primitive left out of the library) where learning works now.
-LEARN_CASE = (1, "line")
-
-
-def test_missing_primitive_gets_a_learned_label(drawing_library, paper_sequence):
-    """Seed 1 without "line": its occurrence carries a learned label, the others do not."""
-    seed, missing = LEARN_CASE
-    seq = paper_sequence(seed)
-    lib = [p for p in drawing_library if p.name != missing]
+@pytest.mark.parametrize(
+    "k",
+    [
+        pytest.param(k, marks=pytest.mark.xfail(strict=True, reason=LEARN_FAILS[k]))
+        if k in LEARN_FAILS
+        else k
+        for k in HELD_OUT_CASES
+    ],
+)
+def test_missing_primitive_is_learned_once_and_recognised_again(
+    held_out_library, held_out_sequence, k
+):
+    """One primitive removed (drawn as the benchmark draws it): the run learns exactly one,
+    it labels every occurrence of the missing one and nothing else, and every cut is right."""
+    seq = held_out_sequence(k)
+    rng = np.random.default_rng([HELD_OUT, k, 11])
+    missing = seq.labels[int(rng.integers(0, len(seq.labels)))]
+    lib = [p for p in held_out_library if p.name != missing]
     r = segment(seq.positions, DT, lib, SegmentOptions(learn=True))
     _check_partition(r, seq.positions.shape[0])
-    occ = _occurrence_segments(r, seq, missing)
-    assert occ and all(s.learned for s in occ)
-    assert len({s.primitive_key for s in occ}) == 1
-    learned = {p.key: p for p in r.learned}
-    assert occ[0].primitive_key in learned and learned[occ[0].primitive_key].origin == "learned"
-    for name in set(seq.labels) - {missing}:
-        for s in _occurrence_segments(r, seq, name):
-            assert not s.learned and s.primitive_name == name
+    assert len(r.learned) == 1 and r.learned[0].origin == "learned", r.learned
+    new = r.learned[0].key
+    expected = [new if lab == missing else lab for lab in seq.labels]
+    got = [s.primitive_key if s.learned else s.primitive_name for s in r.segments]
+    assert got == expected, (missing, got)
+    assert all(abs(p - t) <= TOLERANCE for p, t in zip(_cuts(r), seq.cuts, strict=True)), (
+        _cuts(r),
+        seq.cuts,
+    )
 
 
 # --- bad input ---------------------------------------------------------------------
