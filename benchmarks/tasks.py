@@ -312,18 +312,19 @@ def print_pooled(
         print("\n(a) coffee task, one sequence per seed and variant")
         print(
             f"{'variant':14s} {'condition':16s} {'search':7s} {'all right':>9s} {'cuts %':>6s} "
-            f"{'labels %':>8s} {'B once':>6s} {'learned':>7s} {'med s':>6s} {'worst seed':>16s}"
+            f"{'labels %':>8s} {'B once':>6s} {'learned':>7s} {'med s':>6s} "
+            f"{'worst: cuts, labels':>20s}"
         )
         for r in coffee:
             b = "" if r["b_learned_once"] is None else f"{r['b_learned_once']}/{r['seeds']}"
             wc, wl = r["worst_seed_cuts_labels"]
-            worst = f"{r['worst_seed']}: {wc}, {wl}/12"
+            worst = f"{r['worst_seed']}: {wc}/12, {wl}/12"
             print(
                 f"{r['variant']:14s} {r['condition']:16s} {r['search']:7s} "
                 f"{r['sequences_correct']:>5d}/{r['seeds']:<3d} "
                 f"{_pct(r['cuts_correct'], r['cuts']):>6s} "
                 f"{_pct(r['segments_correct'], r['segments']):>8s} {b:>6s} {r['learned']:7d} "
-                f"{r['median_seconds']:6.2f} {worst:>16s}"
+                f"{r['median_seconds']:6.2f} {worst:>20s}"
             )
     if lasa_rows:
         print("\n(b) LASA handwriting")
