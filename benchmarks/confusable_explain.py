@@ -98,7 +98,8 @@ def fit(
         phase0=phase0,
     )
     data = float(np.mean(np.mean((model - piece) ** 2, axis=0) / (noise * extent**2)))
-    goal = np.where(prim.scaled, (g - p0) / prim.delta_g, (g - p0 - prim.delta_g) / extent)
+    divisor = np.where(prim.scaled, prim.delta_g, 1.0)  # unscaled DOF: delta_g is ~0
+    goal = np.where(prim.scaled, (g - p0) / divisor, (g - p0 - prim.delta_g) / extent)
     return Fit(
         prim.name,
         score,
