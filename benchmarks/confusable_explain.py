@@ -32,7 +32,8 @@ import engine
 from benchmarks.metrics import assign_segments
 from engine.kinematics import smoothed_velocity
 from engine.matching import scoring
-from engine.matching.matcher import PHASE_OFFSETS, LibraryMatcher
+from engine.matching.matcher import LibraryMatcher
+from engine.segmentation.pipeline import library_matcher
 from fixtures.sequences import LabelledSequence
 
 
@@ -80,13 +81,19 @@ def fit(
     y = matcher.y
     piece = y[start : end + 1]
     view = matcher.match_one(index, start, np.array([end], dtype=np.int64))
-    score, tau, misfit = float(view.score[0]), float(view.tau[0]), float(view.misfit[0])
+    # the matcher reports a calibrated misfit; the raw reduced chi-square is what the
+    # score carries
+    raw = float(view.misfit[0]) * float(matcher.calibration[index])
+    score, tau, misfit = float(view.score[0]), float(view.tau[0]), raw
     phase0 = float(view.phase0[0])
     g, p0, v0 = view.theta[0, :, 0], view.theta[0, :, 1], view.theta[0, :, 2]
     extent = float(np.max(np.ptp(piece, axis=0)))
     noise = np.maximum(prim.noise, scoring.NOISE_FLOOR)
     level = -0.5 * float(np.mean(np.log(2 * np.pi * noise * extent**2 / matcher.scale**2)))
-    offset_cost = scoring.OFFSET_COST * phase0 / ((piece.shape[0] - 1) * matcher.dt)
+    # the phase-offset cost and what the priors took off the score
+    offset_cost = scoring.OFFSET_COST * phase0 / ((piece.shape[0] - 1) * matcher.dt) + float(
+        view.prior[0]
+    )
     model = engine.rollout(
         prim,
         start=p0,
@@ -119,17 +126,7 @@ def matcher_for(
     y: np.ndarray, dt: float, library: list[engine.Primitive], options: engine.SegmentOptions
 ) -> LibraryMatcher:
     """The matcher :func:`engine.segment` builds for ``y`` (global search) with ``library``."""
-    matcher = LibraryMatcher(
-        y,
-        dt,
-        scoring.length_scale(y, dt),
-        min_duration=options.min_duration,
-        max_duration=options.max_duration,
-        phase_offsets=PHASE_OFFSETS,
-        velocity=smoothed_velocity(y, dt),
-    )
-    matcher.extend(library)
-    return matcher
+    return library_matcher(y, dt, library, options, velocity=smoothed_velocity(y, dt))
 
 
 def piece_of(segments: list[engine.Segment], j: int, n: int) -> tuple[int, int]:
@@ -140,6 +137,8 @@ def piece_of(segments: list[engine.Segment], j: int, n: int) -> tuple[int, int]:
     """
     s = segments[j]
     start = s.start if s.fit_start is None else s.fit_start
+    if s.fit_end is not None:
+        return start, s.fit_end
     if j + 1 == len(segments):
         return start, n - 1
     nxt = segments[j + 1]

@@ -214,7 +214,6 @@ def run_throughput(args, lib2d, seqs, lib3d, coffee, report) -> None:
 def run_dtw(args, lib2d, seqs, report) -> None:
     print("\n== DMP against DTW template matching, same sequences and candidate nodes ==")
 
-    options = engine.SegmentOptions(method="dtw", search="greedy", learn=False)
     dt = drawing.DT
     templates = [np.ascontiguousarray(normalise(p.template)) for p in lib2d]
     dtai, dtai_name = dtaidistance_backend()
@@ -222,8 +221,9 @@ def run_dtw(args, lib2d, seqs, report) -> None:
     seq_pairs, all_pairs = [], []
     for y in recs:
         result = _segment(y, dt, lib2d, method="dtw", search="greedy")
-        seq_pairs.append(dtw_pairs(y, dt, [s.start for s in result.segments], options))
-        all_pairs.append(dtw_pairs(y, dt, nodes_of(y, dt)[:-1].tolist(), options))
+        window = result.info["window"]
+        seq_pairs.append(dtw_pairs(y, dt, [s.start for s in result.segments], window))
+        all_pairs.append(dtw_pairs(y, dt, nodes_of(y, dt)[:-1].tolist(), window))
 
     def timed(fn) -> tuple[float, list[float]]:
         runs = [_time(fn) for _ in range(args.repeats)]

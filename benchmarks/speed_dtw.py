@@ -22,19 +22,21 @@ def nodes_of(y: np.ndarray, dt: float) -> np.ndarray:
     return np.unique(np.concatenate([[0], cands, [y.shape[0] - 1]])).astype(np.int64)
 
 
-def _window(options: engine.SegmentOptions, dt: float) -> tuple[int, int]:
-    return (
-        int(np.ceil(options.min_duration / dt)) + 1,
-        int(np.floor(options.max_duration / dt)) + 1,
-    )
+def _window(window: Sequence[float], dt: float) -> tuple[int, int]:
+    """Shortest and longest piece in samples of a run's window (seconds)."""
+    return int(np.ceil(window[0] / dt)) + 1, int(np.floor(window[1] / dt)) + 1
 
 
 def dtw_pairs(
-    y: np.ndarray, dt: float, starts: Sequence[int], options: engine.SegmentOptions
+    y: np.ndarray, dt: float, starts: Sequence[int], window: Sequence[float]
 ) -> list[tuple[int, np.ndarray]]:
-    """(start, admissible ends) for each start, over the candidate nodes of ``y``."""
+    """(start, admissible ends) for each start, over the candidate nodes of ``y``.
+
+    ``window`` is the run's shortest and longest segment in seconds
+    (``SegmentationResult.info["window"]``).
+    """
     nodes = nodes_of(y, dt)
-    min_len, max_len = _window(options, dt)
+    min_len, max_len = _window(window, dt)
     out = []
     for s in starts:
         span = nodes - s

@@ -14,6 +14,7 @@ from engine.errors import (
     LibraryMismatchError,
 )
 from engine.primitives import (
+    Demonstrations,
     Primitive,
     complete_trajectory,
     learn_primitive,
@@ -24,6 +25,7 @@ from engine.primitives import (
 )
 from engine.segmentation import (
     Recognition,
+    Run,
     Segment,
     SegmentationResult,
     SegmentOptions,
@@ -47,6 +49,7 @@ from engine.stochastic import (
 from engine.warmup import warm_up
 
 __all__ = [
+    "Demonstrations",
     "EMResult",
     "EngineError",
     "FilterResult",
@@ -56,6 +59,7 @@ __all__ = [
     "LinearGaussianModel",
     "Primitive",
     "Recognition",
+    "Run",
     "Segment",
     "SegmentOptions",
     "SegmentationResult",

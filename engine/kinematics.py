@@ -9,6 +9,7 @@ filters live here, below all of them.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.signal import savgol_filter
 
@@ -50,3 +51,28 @@ def velocity_profile(v: FloatArray, dt: float, *, smoothing: float = 0.07) -> Fl
     v2 = speed**2
     a2 = accel**2
     return v2 / max(float(v2.mean()), 1e-300) + a2 / max(float(a2.mean()), 1e-300)
+
+
+def local_minima(h: FloatArray) -> NDArray[np.int64]:
+    """Indices of the interior local minima of ``h`` (plateaus give their middle)."""
+    return _local_minima(np.ascontiguousarray(h, dtype=np.float64))
+
+
+@njit(cache=True, nogil=True)
+def _local_minima(h: FloatArray) -> NDArray[np.int64]:
+    n = h.shape[0]
+    out = np.empty(max(n // 2, 1), dtype=np.int64)
+    n_out = 0
+    i = 1
+    while i < n - 1:
+        if h[i] < h[i - 1]:
+            j = i
+            while j + 1 < n and h[j + 1] == h[i]:
+                j += 1
+            if j + 1 < n and h[j + 1] > h[i]:
+                out[n_out] = (i + j) // 2
+                n_out += 1
+            i = j + 1
+        else:
+            i += 1
+    return out[:n_out].copy()

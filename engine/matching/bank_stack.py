@@ -152,6 +152,9 @@ class BankStack:
         "noise",
         "anchored",
         "anchor",
+        "row_cost",
+        "offset_mean",
+        "offset_inv",
     )
 
     def __init__(self, entry: StackEntry, consts: FloatArray, *, learned: bool = True) -> None:
@@ -244,8 +247,16 @@ class BankStack:
         noise: FloatArray | None = None,
         anchored: NDArray[np.bool_] | None = None,
         anchor: FloatArray | None = None,
+        row_cost: FloatArray | None = None,
+        offset_mean: FloatArray | None = None,
+        offset_inv: FloatArray | None = None,
     ) -> None:
-        """Add one primitive (with its learned noise and ``delta_g`` prior)."""
+        """Add one primitive (with its learned noise, ``delta_g`` prior and priors).
+
+        ``row_cost`` (one per row, score-seconds; ``inf`` skips the row) is the
+        primitive's duration prior on the grid; ``offset_mean`` and ``offset_inv`` (per
+        DOF) its goal-offset prior (:mod:`engine.matching.priors`; default: none).
+        """
         if not self.compatible(entry):
             raise ValueError("the bank is not on this stack's grid")
         if self.learned and noise is None:
@@ -254,6 +265,12 @@ class BankStack:
         nz = np.ones(n_dof) if noise is None else np.maximum(noise, self.consts[4])
         anc = np.zeros(n_dof, dtype=bool) if anchored is None else np.asarray(anchored, bool)
         m = np.zeros(n_dof) if anchor is None else np.where(anc, anchor, 0.0)
+        n_rows = self.taus.shape[0]
+        rc = np.zeros(n_rows) if row_cost is None else np.asarray(row_cost, dtype=float)
+        if rc.shape != (n_rows,):
+            raise ValueError(f"row_cost must have shape ({n_rows},), got {rc.shape}")
+        om = np.zeros(n_dof) if offset_mean is None else np.asarray(offset_mean, dtype=float)
+        oi = np.zeros(n_dof) if offset_inv is None else np.asarray(offset_inv, dtype=float)
         t = entry.tables
         key = b""
         if entry.key:
@@ -277,9 +294,15 @@ class BankStack:
             "noise": nz,
             "anchored": anc,
             "anchor": m,
+            "row_cost": rc,
+            "offset_mean": om,
+            "offset_inv": oi,
         }
         for k, v in values.items():
             self._parts[k].append(v)
+        if key:  # the stacked arrays hold the row costs too
+            key = hashlib.blake2b(key + rc.tobytes() + om.tobytes() + oi.tobytes(), digest_size=20)
+            key = key.digest()
         self._keys.append(key)
         self._n += 1
         self._stacked = None

@@ -135,12 +135,16 @@ def score_pieces(
     noise: FloatArray,
     anchored: NDArray[np.bool_],
     anchor: FloatArray,
+    row_cost: FloatArray,
+    offset_mean: FloatArray,
+    offset_inv: FloatArray,
     consts: FloatArray,
     p_from: int,
     out_score: FloatArray,
     out_row: NDArray[np.int64],
     out_theta: FloatArray,
     out_misfit: FloatArray,
+    out_prior: FloatArray,
 ) -> None:
     """Best ``tau`` row of every primitive for every piece end, for several starts.
 
@@ -185,11 +189,21 @@ def score_pieces(
         adjacent cache lines.
     az_bz : ndarray, shape (n_prim,)
     scaled, dg, noise, anchored, anchor : ndarray, shape (n_prim, n_dof)
-    consts : ndarray, shape (4,)
-        ``START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST``.
+    row_cost : ndarray, shape (n_prim, n_rows)
+        Cost of each primitive's rows in score-seconds (its duration prior, see
+        :mod:`engine.matching.priors`); ``inf``: the row is not scored for it.
+    offset_mean, offset_inv : ndarray, shape (n_prim, n_dof)
+        Goal-offset prior per DOF: mean of ``(g - p0) / extent`` and one over its spread
+        (0: no prior on that DOF); its cost ``consts[5] * mean_d z**2 / 2`` score-seconds
+        is taken off each fit's score before rows are compared.
+    consts : ndarray, shape (6,)
+        ``START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR,
+        OFFSET_WEIGHT`` (see :func:`engine.matching.scoring.model_constants`).
     p_from : int
         First primitive to score.
-    out_score, out_row, out_misfit : ndarray, shape (n_starts, n_prim, max_ends)
+    out_score, out_row, out_misfit, out_prior : ndarray, shape (n_starts, n_prim, max_ends)
+        ``out_prior`` is the part of the score the priors took (row cost and goal-offset
+        cost, per sample).
     out_theta : ndarray, shape (n_starts, n_prim, max_ends, n_dof, 3)
         Where no row is admissible: score -inf, row 0, misfit inf, theta 0.
     """
@@ -201,6 +215,7 @@ def score_pieces(
     velocity_prior = consts[1]
     goal_prior = consts[2]
     offset_cost = consts[3]
+    offset_weight = consts[5]
     log_2pie = np.log(2.0 * np.pi * np.e)
     a = np.zeros((3, 3))
     rhs = np.zeros(3)
@@ -226,6 +241,7 @@ def score_pieces(
                 out_score[s, p, e] = -np.inf
                 out_row[s, p, e] = 0
                 out_misfit[s, p, e] = np.inf
+                out_prior[s, p, e] = 0.0
                 for d in range(n_dof):
                     for i in range(3):
                         out_theta[s, p, e, d, i] = 0.0
@@ -271,6 +287,9 @@ def score_pieces(
             for s in range(n_starts):
                 touch += shared[t, k - k0, s, 0, 0]
         for p in range(p_from, n_prim):
+            rc = row_cost[p, r]
+            if rc == np.inf:
+                continue
             # running sums of force * y for all starts at once (starts innermost: the
             # loop vectorises, and each start's sum is still taken in sample order)
             # Four samples per pass over the starts (the sum is still taken in sample
@@ -316,9 +335,7 @@ def score_pieces(
                     idx = start[r] + (k - lo[r])
                     total = 0.0
                     chi_sum = 0.0
-                    pen = 0.0
-                    if phase0[r] > 0.0:
-                        pen = offset_cost * phase0[r] / ((h - 1) * dt)
+                    pen = (offset_cost * phase0[r] + rc) / ((h - 1) * dt)
                     pruned = False
                     for d in range(n_dof):
                         if scaled[p, d]:
@@ -395,22 +412,33 @@ def score_pieces(
                     if learned:
                         total = log_var[p, s, e] + chi_sum
                     score = -0.5 * (total / n_dof) - pen
+                    if score <= out_score[s, p, e]:
+                        continue  # the goal-offset prior only lowers it further
+                    for d in range(n_dof):
+                        if factors[p, idx, d, 0] == 1.0:
+                            t2 = zs[d, 2] * factors[p, idx, d, 6]
+                            t1 = (zs[d, 1] - factors[p, idx, d, 3] * t2) * factors[p, idx, d, 5]
+                            t0 = (
+                                zs[d, 0] - factors[p, idx, d, 1] * t1 - factors[p, idx, d, 2] * t2
+                            ) * factors[p, idx, d, 4]
+                            th[d, 0] = t0
+                            th[d, 1] = t1
+                            th[d, 2] = t2
+                    oc = 0.0
+                    if offset_weight > 0.0:
+                        for d in range(n_dof):
+                            if offset_inv[p, d] > 0.0:
+                                z = ((th[d, 0] - th[d, 1]) / ext[s, e] - offset_mean[p, d]) * (
+                                    offset_inv[p, d]
+                                )
+                                oc += z * z
+                        oc = 0.5 * offset_weight * oc / n_dof / ((h - 1) * dt)
+                        score -= oc
                     if score > out_score[s, p, e]:
                         out_score[s, p, e] = score
                         out_row[s, p, e] = r
                         out_misfit[s, p, e] = chi_sum / n_dof if learned else np.nan
+                        out_prior[s, p, e] = rc / ((h - 1) * dt) + oc
                         for d in range(n_dof):
-                            if factors[p, idx, d, 0] == 1.0:
-                                t2 = zs[d, 2] * factors[p, idx, d, 6]
-                                t1 = (zs[d, 1] - factors[p, idx, d, 3] * t2) * factors[p, idx, d, 5]
-                                t0 = (
-                                    zs[d, 0]
-                                    - factors[p, idx, d, 1] * t1
-                                    - factors[p, idx, d, 2] * t2
-                                ) * factors[p, idx, d, 4]
-                                out_theta[s, p, e, d, 0] = t0
-                                out_theta[s, p, e, d, 1] = t1
-                                out_theta[s, p, e, d, 2] = t2
-                            else:
-                                for i in range(3):
-                                    out_theta[s, p, e, d, i] = th[d, i]
+                            for i in range(3):
+                                out_theta[s, p, e, d, i] = th[d, i]

@@ -18,8 +18,15 @@ from engine.kinematics import smoothed_velocity
 from engine.matching import scoring
 from engine.matching.bank_stack import BankStack, StackEntry, stack_entry
 from engine.matching.memo import Memo
+from engine.matching.priors import MatchPrior, duration_costs, match_prior
 from engine.matching.response import response_bank
-from engine.matching.scoring import StackFits, fit_stack_starts, model_constants, tau_grid
+from engine.matching.rhythmic import PHASES, RhythmicStack, period_grid
+from engine.matching.scoring import (
+    StackFits,
+    fit_stack_starts,
+    model_constants,
+    tau_grid,
+)
 from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
@@ -48,6 +55,17 @@ class PieceMatches:
     misfit : ndarray, shape (n_primitives, n_ends)
         Reduced chi-square of each fit (see :class:`engine.matching.scoring.PieceFits`).
     phase0 : ndarray, shape (n_primitives, n_ends)
+    prior : ndarray, shape (n_primitives, n_ends)
+        What the duration and goal-offset priors (:mod:`engine.matching.priors`) took
+        off each score, in the score's unit (per sample): ``score + prior`` is the fit
+        without them.
+    level : ndarray, shape (n_primitives, n_ends)
+        The noise level of each fit: ``score`` without its misfit and priors (the score a
+        perfect fit would get).
+
+    ``misfit`` is calibrated: the reduced chi-square divided by the primitive's
+    calibration (:attr:`engine.Demonstrations.calibration`, how much worse it fits held-out
+    demonstrations than its own), so that one novelty threshold serves every primitive.
     """
 
     start: int
@@ -57,6 +75,8 @@ class PieceMatches:
     best_theta: FloatArray
     misfit: FloatArray
     phase0: FloatArray
+    prior: FloatArray
+    level: FloatArray
 
     def best(self) -> tuple[NDArray[np.int64], FloatArray]:
         """Index of the best primitive per end and its score."""
@@ -78,6 +98,8 @@ class FitsView:
     theta: FloatArray
     misfit: FloatArray
     phase0: FloatArray
+    prior: FloatArray
+    level: FloatArray
 
 
 #: Most stacks of primitives learned in one run kept built (about 5-10 MB each); the
@@ -137,12 +159,17 @@ def cached_entry(
     return entry
 
 
-def _view(stack: BankStack, fits: StackFits, pos: int) -> FitsView:
-    """The fits of the primitive at ``pos`` of ``stack``."""
-    row = fits.row[pos]
-    return FitsView(
-        fits.score[pos], stack.taus[row], fits.theta[pos], fits.misfit[pos], stack.phase0[row]
-    )
+def _calibrated(
+    score: FloatArray, misfit: FloatArray, prior: FloatArray, calibration: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Calibrated misfit and noise level of fits, shapes (n_primitives, n_ends).
+
+    ``calibration`` holds one factor per primitive (rows).
+    """
+    cal = np.asarray(calibration, dtype=float).reshape(-1, *([1] * (misfit.ndim - 1)))
+    with np.errstate(invalid="ignore"):
+        level = np.where(np.isfinite(score), score + prior + 0.5 * misfit, -np.inf)
+    return misfit / cal, level
 
 
 class LibraryMatcher:
@@ -159,8 +186,23 @@ class LibraryMatcher:
         learned_noise: bool = True,
         phase_offsets: Sequence[float] = PHASE_OFFSETS,
         velocity: FloatArray | None = None,
+        priors: bool = True,
+        lock_misfit: float | None = None,
+        rhythmic_max_duration: float | None = None,
     ) -> None:
         self.learned_noise = learned_noise
+        #: score matches with the duration and goal-offset priors of each primitive
+        self.use_priors = priors
+        #: a primitive learned in this run may not explain a piece that a primitive of
+        #: the given library fits with a misfit below this (``None``: no lock). A learned
+        #: primitive borrows its noise and has seen one piece; where the library already
+        #: explains a piece well, a copy of one of its instances must not take it over.
+        self.lock_misfit = lock_misfit
+        self._priors: list[MatchPrior | None] = []
+        self._row_costs: list[FloatArray] = []
+        self._offsets: list[tuple[FloatArray, FloatArray]] = []
+        #: each primitive's calibration (see :class:`PieceMatches`)
+        self._calibration = np.zeros(0)
         #: observed velocity per sample (the prior mean of a piece's start velocity):
         #: ``velocity`` if given, else :func:`engine.kinematics.smoothed_velocity` of ``y``
         self.velocity = smoothed_velocity(y, dt) if velocity is None else velocity
@@ -169,6 +211,13 @@ class LibraryMatcher:
         self.scale = scale
         self.taus = tau_grid(min_duration, max_duration)
         self.max_len = int(np.floor(max_duration / dt)) + 1
+        #: longest piece a rhythmic primitive may explain (samples)
+        self.rhythmic_len = (
+            self.max_len
+            if rhythmic_max_duration is None
+            else max(self.max_len, int(np.floor(rhythmic_max_duration / dt)) + 1)
+        )
+        self._rhythmic: set[int] = set()
         self.primitives: list[Primitive] = []
         self.phase_offsets = tuple(phase_offsets)
         # the rows of every primitive's bank: each tau at each phase offset
@@ -192,6 +241,20 @@ class LibraryMatcher:
         ``cache=False`` keeps its tables out of the memo shared between runs (for
         primitives learned in this run).
         """
+        prior = match_prior(primitive) if self.use_priors else None
+        self._priors.append(prior)
+        self._calibration = np.append(self._calibration, self._calibration_of(primitive))
+        n_dof = primitive.n_dof
+        if prior is None:
+            self._row_costs.append(np.zeros(self._row_taus.shape[0]))
+            self._offsets.append((np.zeros(n_dof), np.zeros(n_dof)))
+        else:
+            self._row_costs.append(duration_costs(prior, self._row_taus))
+            inv = np.where(prior.scaled, 1.0 / prior.offset_spread, 0.0)
+            self._offsets.append((prior.offset_mean, inv))
+        if primitive.rhythmic:
+            self._add_rhythmic(primitive, prior)
+            return
         if not cache:
             # A primitive learned in this run gets a stack of its own (growing a shared
             # one would copy every primitive's tables again for each primitive learned),
@@ -211,7 +274,10 @@ class LibraryMatcher:
             (
                 i
                 for i, st in enumerate(self._stacks)
-                if i not in self._learned and st is not None and st.compatible(entry)
+                if i not in self._learned
+                and i not in self._rhythmic
+                and st is not None
+                and st.compatible(entry)
             ),
             None,
         )
@@ -219,16 +285,43 @@ class LibraryMatcher:
             self._stacks.append(BankStack(entry, model_constants(), learned=self.learned_noise))
             s_i = len(self._stacks) - 1
         stack = self._stacks[s_i]
-        self._append(stack, entry, primitive)
+        self._append(stack, entry, primitive, len(self.primitives))
         self._where.append((s_i, len(stack) - 1))
         self.primitives.append(primitive)
 
-    def _append(self, stack: BankStack, entry: StackEntry, primitive: Primitive) -> None:
+    def _add_rhythmic(self, primitive: Primitive, prior: MatchPrior | None) -> None:
+        """A rhythmic primitive gets a stack of its own (its rows are its own)."""
+        prior = prior or match_prior(primitive)
+        shortest, longest = prior.duration_range()
+        periods = period_grid(shortest, longest)
+        per_row = np.repeat(periods, PHASES)
+        cost = duration_costs(prior, 1.0 / per_row) if self.use_priors else np.zeros(len(per_row))
+        self._row_costs[-1] = cost
+        stack = RhythmicStack(
+            primitive,
+            periods,
+            self.rhythmic_len,
+            self.dt,
+            row_cost=cost,
+            start_weight=model_constants()[0],
+        )
+        self._rhythmic.add(len(self._stacks))
+        self._where.append((len(self._stacks), 0))
+        self._stacks.append(stack)
+        self.primitives.append(primitive)
+
+    def _append(
+        self, stack: BankStack, entry: StackEntry, primitive: Primitive, index: int
+    ) -> None:
+        """Append the primitive at ``index`` of :attr:`primitives` to ``stack``."""
         stack.append(
             entry,
             noise=primitive.noise if self.learned_noise else None,
             anchored=~primitive.scaled,
             anchor=primitive.delta_g,
+            row_cost=self._row_costs[index],
+            offset_mean=self._offsets[index][0],
+            offset_inv=self._offsets[index][1],
         )
 
     def _stack(self, s_i: int) -> BankStack:
@@ -241,7 +334,7 @@ class LibraryMatcher:
                     prim, self._row_taus, self.max_len, self.dt, self._row_phase0, cache=False
                 )
                 stack = BankStack(entry, model_constants(), learned=self.learned_noise)
-                self._append(stack, entry, prim)
+                self._append(stack, entry, prim, self._where.index((s_i, 0)))
                 self._stacks[s_i] = stack
             if s_i in self._built:
                 self._built.remove(s_i)
@@ -258,11 +351,12 @@ class LibraryMatcher:
 
     def _fit_many(
         self, starts: list[int], lengths: list[NDArray[np.int64]], done: int
-    ) -> list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]]:
+    ) -> list[tuple[FloatArray, ...]]:
         """Fits of primitives ``done ..`` (library order) to ``y[a : a + h]`` per start ``a``.
 
-        Per start: score, tau, theta, misfit and phase0, each with the primitives first,
-        shape (n_primitives - done, n_ends[, n_dof, 3]).
+        Per start: score, tau, theta, misfit (calibrated), phase0, prior and level, each
+        with the primitives first, shape (n_primitives - done, n_ends[, n_dof, 3]).
+        Lengths beyond what a primitive can explain score ``-inf``.
         """
         parts: list[list[tuple]] = [[] for _ in starts]
         order: list[int] = []
@@ -271,23 +365,30 @@ class LibraryMatcher:
             if not todo:
                 continue
             stack = self._stack(s_i)
-            pos = np.array([self._where[i][1] for i in todo], dtype=np.int64)
-            fits = fit_stack_starts(
-                stack,
-                self.y,
-                starts,
-                lengths,
-                self.scale,
-                velocities=self.velocity,
-                p_from=int(pos[0]),
-            )
             order.extend(todo)
-            if pos[-1] - pos[0] == pos.shape[0] - 1:  # consecutive: views, not copies
-                pos = slice(int(pos[0]), int(pos[-1]) + 1)
+            if s_i in self._rhythmic:
+                fits = stack.fit(self.y, starts, lengths, self.scale)
+                pos = slice(0, 1)
+            else:
+                pos = np.array([self._where[i][1] for i in todo], dtype=np.int64)
+                fits = self._fit_discrete(stack, starts, lengths, int(pos[0]))
+                if pos[-1] - pos[0] == pos.shape[0] - 1:  # consecutive: views, not copies
+                    pos = slice(int(pos[0]), int(pos[-1]) + 1)
             for slot, f in zip(parts, fits, strict=True):
                 row = f.row[pos]
+                misfit, level = _calibrated(
+                    f.score[pos], f.misfit[pos], f.prior[pos], self._calibration[todo]
+                )
                 slot.append(
-                    (f.score[pos], stack.taus[row], f.theta[pos], f.misfit[pos], stack.phase0[row])
+                    (
+                        f.score[pos],
+                        stack.taus[row],
+                        f.theta[pos],
+                        misfit,
+                        stack.phase0[row],
+                        f.prior[pos],
+                        level,
+                    )
                 )
         # primitives in library order (stacks hold them grouped by grid)
         if len(self._stacks) == 1:
@@ -295,8 +396,35 @@ class LibraryMatcher:
         rank = np.argsort(np.asarray(order, dtype=np.int64), kind="stable")
         out = []
         for slot in parts:
-            fields = [np.concatenate([piece[k] for piece in slot])[rank] for k in range(5)]
+            fields = [np.concatenate([piece[k] for piece in slot])[rank] for k in range(7)]
             out.append(tuple(fields))
+        return out
+
+    def _fit_discrete(
+        self, stack: BankStack, starts: list[int], lengths: list[NDArray[np.int64]], p_from: int
+    ) -> list[StackFits]:
+        """:func:`fit_stack_starts` on the lengths the discrete grid holds; ``-inf`` beyond."""
+        short = [np.asarray(lens)[np.asarray(lens) <= self.max_len] for lens in lengths]
+        if all(a.shape[0] == np.shape(b)[0] for a, b in zip(short, lengths, strict=True)):
+            return fit_stack_starts(
+                stack, self.y, starts, lengths, self.scale, velocities=self.velocity, p_from=p_from
+            )
+        fits = fit_stack_starts(
+            stack, self.y, starts, short, self.scale, velocities=self.velocity, p_from=p_from
+        )
+        out = []
+        for f, lens in zip(fits, lengths, strict=True):
+            lens = np.asarray(lens)
+            keep = np.nonzero(lens <= self.max_len)[0]
+            n_p, n_e = f.score.shape[0], lens.shape[0]
+            score = np.full((n_p, n_e), -np.inf)
+            row = np.zeros((n_p, n_e), dtype=np.int64)
+            theta = np.zeros((n_p, n_e) + f.theta.shape[2:])
+            misfit = np.full((n_p, n_e), np.inf)
+            prior = np.zeros((n_p, n_e))
+            score[:, keep], row[:, keep], theta[:, keep] = f.score, f.row, f.theta
+            misfit[:, keep], prior[:, keep] = f.misfit, f.prior
+            out.append(StackFits(score, row, theta, misfit, prior))
         return out
 
     def match_one(self, index: int, start: int, ends: NDArray[np.int64]) -> FitsView:
@@ -304,10 +432,27 @@ class LibraryMatcher:
         s_i, pos = self._where[index]
         stack = self._stack(s_i)
         lengths = np.asarray(ends, dtype=np.int64) - start + 1
-        fits = fit_stack_starts(
-            stack, self.y, [start], [lengths], self.scale, velocities=self.velocity, p_from=pos
+        if s_i in self._rhythmic:
+            f = stack.fit(self.y, [start], [lengths], self.scale)[0]
+            pos = 0
+        else:
+            f = self._fit_discrete(stack, [start], [lengths], pos)[0]
+        row = f.row[pos]
+        misfit, level = _calibrated(
+            f.score[pos : pos + 1],
+            f.misfit[pos : pos + 1],
+            f.prior[pos : pos + 1],
+            self._calibration[[index]],
         )
-        return _view(stack, fits[0], pos)
+        return FitsView(
+            f.score[pos],
+            stack.taus[row],
+            f.theta[pos],
+            misfit[0],
+            stack.phase0[row],
+            f.prior[pos],
+            level[0],
+        )
 
     def match(self, start: int, ends: NDArray[np.int64]) -> PieceMatches:
         """Fit every primitive to ``y[start : e + 1]`` for each ``e`` in ``ends``."""
@@ -351,10 +496,12 @@ class LibraryMatcher:
                 fresh = by_request.get(r_i)
                 if done == 0 and fresh is not None:
                     # nothing cached before: the fits as they come
-                    score, tau, theta_all, misfit, phase0 = fresh
+                    score, tau, theta_all, misfit, phase0, prior, level = fresh
+                    self._lock(score, misfit)
                     m = np.argmax(score, axis=0)
+                    best_theta = theta_all[m, np.arange(n_e)]
                     out = PieceMatches(
-                        start, ends, score, tau, theta_all[m, np.arange(n_e)], misfit, phase0
+                        start, ends, score, tau, best_theta, misfit, phase0, prior, level
                     )
                     self._remember(keys[r_i][0], out)
                     results[r_i] = out
@@ -363,23 +510,59 @@ class LibraryMatcher:
                 tau = np.zeros((n_p, n_e))
                 misfit = np.full((n_p, n_e), np.inf)
                 phase0 = np.zeros((n_p, n_e))
+                prior = np.zeros((n_p, n_e))
+                level = np.full((n_p, n_e), -np.inf)
                 theta = np.zeros((n_e, n_dof, 3))
                 hit = self._cache.get(keys[r_i][0])
                 if hit is not None:
                     score[:done], tau[:done] = hit.score, hit.tau
                     misfit[:done], phase0[:done] = hit.misfit, hit.phase0
+                    prior[:done], level[:done] = hit.prior, hit.level
                     theta[:] = hit.best_theta
                 fresh = by_request.get(r_i)
                 if fresh is not None:
-                    score[done:], tau[done:], _, misfit[done:], phase0[done:] = fresh
+                    score[done:], tau[done:], _, misfit[done:], phase0[done:] = fresh[:5]
+                    prior[done:], level[done:] = fresh[5], fresh[6]
+                    self._lock(score, misfit)
                     # the first best of all: a primitive added since wins only if better
                     m = np.argmax(score, axis=0)
                     won = np.nonzero(m >= done)[0]
                     theta[won] = fresh[2][m[won] - done, won]
-                out = PieceMatches(start, ends, score, tau, theta, misfit, phase0)
+                out = PieceMatches(start, ends, score, tau, theta, misfit, phase0, prior, level)
                 self._remember(keys[r_i][0], out)
                 results[r_i] = out
         return [r for r in results if r is not None]
+
+    def _calibration_of(self, primitive: Primitive) -> float:
+        """A primitive's own calibration; one that has none (a learned primitive, one
+        demonstration) gets the median of the primitives that have one."""
+        demos = primitive.demonstrations
+        if demos is not None and demos.held_out is not None:
+            return demos.calibration
+        own = [
+            p.demonstrations.calibration
+            for p in self.primitives
+            if p.demonstrations is not None and p.demonstrations.held_out is not None
+        ]
+        return float(np.median(own)) if own else 1.0
+
+    @property
+    def calibration(self) -> FloatArray:
+        """Each primitive's calibration, shape (n_primitives,) (see :class:`PieceMatches`)."""
+        return self._calibration
+
+    def _lock(self, score: FloatArray, misfit: FloatArray) -> None:
+        """Mask (in place) learned primitives where a given one fits well (``lock_misfit``)."""
+        if self.lock_misfit is None or not self._learned:
+            return
+        learned = [i for i, (s_i, _) in enumerate(self._where) if s_i in self._learned]
+        base = [i for i in range(score.shape[0]) if i not in set(learned)]
+        learned = [i for i in learned if i < score.shape[0]]
+        if not learned or not base:
+            return
+        held = np.min(misfit[base], axis=0) < self.lock_misfit
+        if np.any(held):
+            score[np.ix_(learned, np.nonzero(held)[0])] = -np.inf
 
     def _remember(self, key: tuple[int, tuple[int, ...]], matches: PieceMatches) -> None:
         self._cache[key] = matches
@@ -408,5 +591,7 @@ class LibraryMatcher:
                 pm.best_theta[at],
                 pm.misfit[:, at],
                 pm.phase0[:, at],
+                pm.prior[:, at],
+                pm.level[:, at],
             )
         return None

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.matching import priors
 from engine.matching.bank_stack import BankStack, stack_entry
 from engine.matching.kernels import score_pieces, shared_sums
 from engine.matching.response import ResponseBank
@@ -47,13 +48,16 @@ R_LO = 0.8
 R_HI = 1.15
 FLOOR_RATIO = 1e-3
 #: Prior sd of ``g - p0`` of an unscaled DOF, relative to the piece's extent.
-GOAL_PRIOR = 0.1
+GOAL_PRIOR = 0.03
 #: Weight of the prior of ``p0`` around the first sample, in observations.
 START_WEIGHT = 10.0
 #: Prior sd of the start velocity around the observed one, in extents per duration.
 VELOCITY_PRIOR = 0.3
 #: Cost of starting part-way into a movement, in score-seconds per unit of phase.
 OFFSET_COST = 2.0
+#: Smallest extent of a piece, in length scales of the recording (the learned noise is
+#: relative to the extent: a piece that does not move would have none).
+EXTENT_FLOOR = 1e-3
 #: Smallest relative noise variance used when scoring with a primitive's learned noise.
 NOISE_FLOOR = 1e-4
 
@@ -109,11 +113,14 @@ class StackFits:
     row: NDArray[np.int64]
     theta: FloatArray
     misfit: FloatArray
+    prior: FloatArray
 
 
 def model_constants() -> FloatArray:
     """The model constants the kernels read, at their current values."""
-    return np.array([START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR])
+    return np.array(
+        [START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR, priors.OFFSET_WEIGHT]
+    )
 
 
 #: Bytes of shared sums one kernel call may hold: starts are scored in batches of as many
@@ -226,9 +233,9 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
     # and extents along the samples, as per piece
     y2[:] = np.cumsum(yt * yt, axis=1).transpose(2, 1, 0)
     span = np.maximum.accumulate(yt, axis=1) - np.minimum.accumulate(yt, axis=1)
-    # a piece that does not move at all (a robot standing still) gets a tiny extent
-    # whose square stays a positive number (1e-300 squared is 0)
-    extent = np.maximum(span.max(axis=0), 1e-9 * scale)  # (n_max, n_s)
+    # (n_max, n_s); a still stretch (a robot standing still) has no extent: floored so
+    # that its noise is not 0
+    extent = np.maximum(span.max(axis=0), EXTENT_FLOOR * scale)
     for i, u in enumerate(uniq):
         if u.shape[0]:
             ext[i, : u.shape[0]] = extent[u - 1, i]
@@ -238,6 +245,7 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
     row = np.zeros((n_s, n_prim, width), dtype=np.int64)
     theta = np.zeros((n_s, n_prim, width, n_dof, 3))
     misfit = np.full((n_s, n_prim, width), np.inf)
+    prior = np.zeros((n_s, n_prim, width))
     if n_prim > p_from:
         arr = stack.arrays()
         score_pieces(
@@ -267,18 +275,24 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             arr["noise"],
             arr["anchored"],
             arr["anchor"],
+            arr["row_cost"],
+            arr["offset_mean"],
+            arr["offset_inv"],
             stack.consts,
             int(p_from),
             score,
             row,
             theta,
             misfit,
+            prior,
         )
     # back to absolute positions: the goal and start of every fit shift by the origin
     theta[:, p_from:, :, :, 0] += origins[:, None, None, :]
     theta[:, p_from:, :, :, 1] += origins[:, None, None, :]
     return [
-        StackFits(score[i][:, inv], row[i][:, inv], theta[i][:, inv], misfit[i][:, inv])
+        StackFits(
+            score[i][:, inv], row[i][:, inv], theta[i][:, inv], misfit[i][:, inv], prior[i][:, inv]
+        )
         for i, inv in enumerate(inverse)
     ]
 

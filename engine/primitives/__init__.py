@@ -10,11 +10,12 @@ or completed from a piece that matches nothing (Section 4,
 
 from engine.primitives.completion import complete_trajectory, learn_primitive, piece_evidence
 from engine.primitives.evidence import log_evidence
-from engine.primitives.primitive import Primitive
+from engine.primitives.primitive import Demonstrations, Primitive
 from engine.primitives.rollout import rollout
 from engine.primitives.training import train_primitive
 
 __all__ = [
+    "Demonstrations",
     "Primitive",
     "complete_trajectory",
     "learn_primitive",

@@ -120,7 +120,13 @@ def learn_primitive(
     """
     comp = complete_trajectory(y, dt, coverage=coverage)
     prim = train_primitive(
-        [comp.positions], dt, name=name, key=key, n_basis=n_basis, origin="learned"
+        [comp.positions],
+        dt,
+        name=name,
+        key=key,
+        n_basis=n_basis,
+        origin="learned",
+        kind="discrete",
     )
     n = np.full(prim.n_dof, DEFAULT_NOISE) if noise is None else np.asarray(noise, dtype=float)
     return prim.with_(noise=n, template=np.asarray(y, dtype=float))

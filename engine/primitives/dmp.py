@@ -161,6 +161,26 @@ def forcing_target(
     return a / tau**2 - alpha_z * (beta_z * (g - y) - v / tau)
 
 
+def check_demonstrations(demonstrations: list[FloatArray]) -> None:
+    """Raise :class:`InvalidTrajectoryError` unless every demonstration can be fitted.
+
+    Each must be a finite array of shape (n >= 10, n_dof), all with the same ``n_dof``.
+    """
+    if not demonstrations:
+        raise InvalidTrajectoryError("at least one demonstration is needed")
+    demos = [np.asarray(d, dtype=float) for d in demonstrations]
+    n_dof = demos[0].shape[1] if demos[0].ndim == 2 else -1
+    for i, d in enumerate(demos):
+        if d.ndim != 2 or d.shape[1] != n_dof or n_dof < 1:
+            raise InvalidTrajectoryError(
+                f"demonstration {i} has shape {d.shape}, expected (n, {n_dof})"
+            )
+        if d.shape[0] < 10:
+            raise InvalidTrajectoryError(f"demonstration {i} has {d.shape[0]} samples, need >= 10")
+        if not np.all(np.isfinite(d)):
+            raise InvalidTrajectoryError(f"demonstration {i} contains NaN or infinity")
+
+
 def fit_weights(
     demonstrations: list[FloatArray],
     dt: float,
@@ -183,19 +203,8 @@ def fit_weights(
     dt : float
         Sample period in seconds.
     """
-    if not demonstrations:
-        raise InvalidTrajectoryError("at least one demonstration is needed")
+    check_demonstrations(demonstrations)
     demos = [np.asarray(d, dtype=float) for d in demonstrations]
-    n_dof = demos[0].shape[1]
-    for i, d in enumerate(demos):
-        if d.ndim != 2 or d.shape[1] != n_dof:
-            raise InvalidTrajectoryError(
-                f"demonstration {i} has shape {d.shape}, expected (n, {n_dof})"
-            )
-        if d.shape[0] < 10:
-            raise InvalidTrajectoryError(f"demonstration {i} has {d.shape[0]} samples, need >= 10")
-        if not np.all(np.isfinite(d)):
-            raise InvalidTrajectoryError(f"demonstration {i} contains NaN or infinity")
     deltas = np.array([d[-1] - d[0] for d in demos])
     scaled = np.mean([scaled_dofs(d) for d in demos], axis=0) > 0.5
     same_sign = np.all(np.sign(deltas) == np.sign(deltas.mean(axis=0)), axis=0)

@@ -17,8 +17,132 @@ from engine.errors import InvalidPrimitiveError
 
 FloatArray = NDArray[np.float64]
 
-#: Version of the dictionary layout written by :meth:`Primitive.to_dict`.
-PARAMETERS_VERSION = 1
+#: Version of the dictionary layout written by :meth:`Primitive.to_dict` (2 adds
+#: ``demonstrations``; documents of version 1 still load, without it).
+PARAMETERS_VERSION = 2
+
+
+@dataclass(frozen=True, eq=False)
+class Demonstrations:
+    """What a primitive's training demonstrations showed of its variability.
+
+    The matcher turns it into priors over the duration and the goal offsets of a match
+    (:mod:`engine.matching.priors`); a primitive without it (a document exported before
+    it existed) gets the priors' widest default around its nominal values.
+
+    Attributes
+    ----------
+    durations : ndarray, shape (n_demos,)
+        Duration of each demonstration (each unit, for a repeated movement) in seconds.
+    offsets : ndarray, shape (n_demos, n_dof)
+        ``g - p0`` of each, in the recording's length unit, sign included.
+    extents : ndarray, shape (n_demos,)
+        Largest range over DOF of each, in the length unit.
+    residual : ndarray, shape (n_dof,)
+        Training residual: RMS difference between each demonstration and the
+        primitive's rollout at its duration, start and goal, relative to its extent
+        (dimensionless; the square root of the learned noise before its floor).
+    repetitions : ndarray of int, shape (n_sources,)
+        Units cut from each original demonstration (all 1: the movement is not
+        repeated; more: the primitive is the unit of a repeated movement).
+    held_out : ndarray, shape (n_dof,), or None
+        The residual measured on demonstrations left out of the fit (near-copies left
+        out together; see :mod:`engine.primitives.calibration`), like ``residual``;
+        ``None`` when they could not be split.
+    """
+
+    durations: FloatArray
+    offsets: FloatArray
+    extents: FloatArray
+    residual: FloatArray
+    repetitions: NDArray[np.int64]
+    held_out: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.durations, dtype=float).reshape(-1)
+        o = np.asarray(self.offsets, dtype=float)
+        e = np.asarray(self.extents, dtype=float).reshape(-1)
+        r = np.asarray(self.residual, dtype=float).reshape(-1)
+        n = np.asarray(self.repetitions, dtype=np.int64).reshape(-1)
+        if d.shape[0] < 1 or o.ndim != 2 or o.shape[0] != d.shape[0] or e.shape != d.shape:
+            raise InvalidPrimitiveError(
+                "demonstrations need durations (n,), offsets (n, n_dof) and extents (n,), "
+                f"got {d.shape}, {o.shape}, {e.shape}"
+            )
+        if r.shape != (o.shape[1],):
+            raise InvalidPrimitiveError(
+                f"demonstrations.residual must have shape ({o.shape[1]},), got {r.shape}"
+            )
+        if not all(np.all(np.isfinite(a)) for a in (d, o, e, r)):
+            raise InvalidPrimitiveError("demonstrations must be finite")
+        if np.any(d <= 0) or np.any(e < 0) or np.any(r < 0):
+            raise InvalidPrimitiveError(
+                "demonstration durations must be positive, extents and residuals >= 0"
+            )
+        if n.shape[0] < 1 or np.any(n < 0):
+            raise InvalidPrimitiveError("demonstrations.repetitions must be counts")
+        if self.held_out is not None:
+            h = np.asarray(self.held_out, dtype=float).reshape(-1)
+            if h.shape != r.shape or not np.all(np.isfinite(h)) or np.any(h < 0):
+                raise InvalidPrimitiveError(
+                    f"demonstrations.held_out must be {r.shape[0]} finite values >= 0"
+                )
+            object.__setattr__(self, "held_out", h)
+        for name, arr in (
+            ("durations", d),
+            ("offsets", o),
+            ("extents", e),
+            ("residual", r),
+            ("repetitions", n),
+        ):
+            object.__setattr__(self, name, arr)
+
+    @property
+    def calibration(self) -> float:
+        """How much larger the held-out residual is than the in-sample one (>= 1).
+
+        The mean over DOF of the ratio of the variances; 1 without ``held_out``.
+        """
+        if self.held_out is None:
+            return 1.0
+        ratio = self.held_out**2 / np.maximum(self.residual**2, 1e-300)
+        return float(max(1.0, np.mean(ratio)))
+
+    @property
+    def repeated(self) -> bool:
+        """Whether the primitive is the unit of a repeated movement."""
+        return bool(np.any(self.repetitions > 1))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "durations": self.durations.tolist(),
+            "offsets": self.offsets.tolist(),
+            "extents": self.extents.tolist(),
+            "residual": self.residual.tolist(),
+            "repetitions": self.repetitions.tolist(),
+            "held_out": None if self.held_out is None else self.held_out.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, doc: Any) -> Demonstrations:
+        """Rebuild from :meth:`to_dict` output; raises :class:`InvalidPrimitiveError`."""
+        if not isinstance(doc, dict):
+            raise InvalidPrimitiveError("demonstrations must be an object")
+        missing = [k for k in ("durations", "offsets", "extents", "residual") if k not in doc]
+        if missing:
+            raise InvalidPrimitiveError(f"demonstrations lacks {', '.join(missing)}")
+        durations = np.asarray(doc["durations"], dtype=float)
+        return cls(
+            durations=durations,
+            offsets=np.asarray(doc["offsets"], dtype=float),
+            extents=np.asarray(doc["extents"], dtype=float),
+            residual=np.asarray(doc["residual"], dtype=float),
+            repetitions=np.asarray(doc.get("repetitions", [1] * durations.size), dtype=np.int64),
+            held_out=(
+                None if doc.get("held_out") is None else np.asarray(doc["held_out"], dtype=float)
+            ),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,6 +180,13 @@ class Primitive:
         Gains of the transformation and canonical systems.
     origin : str
         ``"demonstrations"``, ``"learned"`` or ``"imported"``.
+    demonstrations : Demonstrations or None
+        The spread of the training demonstrations (durations, goal offsets), which sets
+        the priors of a match; ``None`` for documents written before it was kept.
+    kind : {"discrete", "rhythmic"}
+        A point-to-point DMP (eq. 1), or a rhythmic one (:mod:`engine.primitives.rhythmic`):
+        then ``weights`` is its limit cycle's shape on the von Mises basis, ``duration``
+        its period, ``goal`` the centre of its oscillation, and ``delta_g`` is 0.
     """
 
     name: str
@@ -74,6 +205,8 @@ class Primitive:
     alpha_x: float = 4.605170185988091  # -ln(0.01): the phase is 0.01 at t = duration
     origin: str = "demonstrations"
     extra: dict[str, Any] = field(default_factory=dict)
+    demonstrations: Demonstrations | None = None
+    kind: str = "discrete"
 
     def __post_init__(self) -> None:
         w = np.asarray(self.weights, dtype=float)
@@ -116,6 +249,13 @@ class Primitive:
             value = getattr(self, gain)
             if not (np.isfinite(value) and value > 0):
                 raise InvalidPrimitiveError(f"{gain} must be a positive number, got {value}")
+        if self.demonstrations is not None and self.demonstrations.offsets.shape[1] != n_dof:
+            raise InvalidPrimitiveError(
+                f"demonstrations have {self.demonstrations.offsets.shape[1]} DOF, "
+                f"the primitive {n_dof}"
+            )
+        if self.kind not in ("discrete", "rhythmic"):
+            raise InvalidPrimitiveError(f"kind must be 'discrete' or 'rhythmic', got {self.kind!r}")
         if self.origin not in ("demonstrations", "learned", "imported"):
             raise InvalidPrimitiveError(
                 f"origin must be 'demonstrations', 'learned' or 'imported', got {self.origin!r}"
@@ -132,6 +272,11 @@ class Primitive:
         return int(self.weights.shape[0])
 
     @property
+    def rhythmic(self) -> bool:
+        """Whether the primitive is rhythmic (a limit cycle) rather than discrete."""
+        return self.kind == "rhythmic"
+
+    @property
     def tau(self) -> float:
         """Nominal time scale ``tau = 1 / duration`` of eq. 1, in 1/s."""
         return 1.0 / self.duration
@@ -142,7 +287,7 @@ class Primitive:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-ready parameter document (lists of floats, no pickle)."""
-        return {
+        doc = {
             "version": PARAMETERS_VERSION,
             "name": self.name,
             "n_dof": self.n_dof,
@@ -159,7 +304,11 @@ class Primitive:
             "alpha_z": float(self.alpha_z),
             "beta_z": float(self.beta_z),
             "alpha_x": float(self.alpha_x),
+            "kind": self.kind,
         }
+        if self.demonstrations is not None:
+            doc["demonstrations"] = self.demonstrations.to_dict()
+        return doc
 
     @classmethod
     def from_dict(cls, doc: dict[str, Any], *, key: str = "") -> Primitive:
@@ -207,6 +356,12 @@ class Primitive:
                 beta_z=float(doc.get("beta_z", 6.25)),
                 alpha_x=float(doc.get("alpha_x", 4.605170185988091)),
                 origin=str(doc.get("origin", "imported")),
+                kind=str(doc.get("kind", "discrete")),
+                demonstrations=(
+                    Demonstrations.from_dict(doc["demonstrations"])
+                    if doc.get("demonstrations") is not None
+                    else None
+                ),
             )
         except (TypeError, ValueError) as exc:
             if isinstance(exc, InvalidPrimitiveError):

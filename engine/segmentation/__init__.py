@@ -16,10 +16,11 @@ from engine.segmentation.dtw import dtw_distance
 from engine.segmentation.pipeline import segment
 from engine.segmentation.recognition import Recognition, recognise
 from engine.segmentation.replay import reproduce_segment
-from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
+from engine.segmentation.result import Run, Segment, SegmentationResult, SegmentOptions
 
 __all__ = [
     "Recognition",
+    "Run",
     "Segment",
     "SegmentOptions",
     "SegmentationResult",

@@ -22,9 +22,13 @@ from engine.matching.matcher import PHASE_OFFSETS, LibraryMatcher
 from engine.matching.scoring import length_scale
 from engine.primitives.completion import learn_primitive, piece_evidence
 from engine.primitives.primitive import Primitive
+from engine.segmentation import search
 from engine.segmentation.candidates import local_minima
+from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
+from engine.segmentation.confidence import piece_confidence
 from engine.segmentation.cut_prior import cut_costs, snap_to_dips, stopped_at
 from engine.segmentation.dtw import dtw_segment
+from engine.segmentation.rests import merge_rests
 from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
 from engine.segmentation.search import (
     NEW,
@@ -33,6 +37,12 @@ from engine.segmentation.search import (
     global_search,
     greedy_step,
     refine_cuts,
+)
+from engine.segmentation.window import (
+    MIN_SMOOTHING,
+    Window,
+    candidate_smoothing,
+    segment_window,
 )
 
 FloatArray = NDArray[np.float64]
@@ -53,11 +63,19 @@ OVERLAP_SHARE = 0.4
 #: explains it. ``None`` turns the check off. Complete-library true matches have misfit
 #: median ~0.2; on Table 2 (seeds 0-2, 120 sequences per variant) 0.4 and 0.5 act alike,
 #: 0.6 starts to refuse real new movements.
-VERIFY_MISFIT: float | None = 0.5
+VERIFY_MISFIT: float | None = 1.0
+#: Still stretches join the neighbouring segment (:mod:`engine.segmentation.rests`).
+MERGE_RESTS = True
+#: A primitive learned in the run may not take a piece that the given library fits with
+#: a misfit below this (see :class:`engine.matching.matcher.LibraryMatcher`).
+LOCK_MISFIT: float | None = 0.5
 
 
-def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> FloatArray:
-    """Check shape, finiteness and length of a recording; return it as float64."""
+def validate_recording(y: FloatArray, dt: float, min_duration: float) -> FloatArray:
+    """Check shape, finiteness and length (at least ``min_duration`` s) of a recording.
+
+    Returns it as float64, shape (n_samples, n_dof).
+    """
     y = np.asarray(y, dtype=float)
     if y.ndim == 1:
         y = y[:, None]
@@ -68,11 +86,11 @@ def validate_recording(y: FloatArray, dt: float, options: SegmentOptions) -> Flo
     if not np.all(np.isfinite(y)):
         bad = int(np.argwhere(~np.isfinite(y))[0, 0])
         raise InvalidTrajectoryError(f"positions contain NaN or infinity (first at sample {bad})")
-    min_len = int(np.ceil(options.min_duration / dt)) + 1
+    min_len = int(np.ceil(min_duration / dt)) + 1
     if y.shape[0] < min_len:
         raise InvalidTrajectoryError(
             f"recording has {y.shape[0]} samples ({(y.shape[0] - 1) * dt:.3f} s); the shortest "
-            f"segment is {options.min_duration} s"
+            f"segment is {min_duration:.3g} s"
         )
     return y
 
@@ -104,7 +122,9 @@ def segment(
     SegmentationResult
     """
     options = options or SegmentOptions()
-    y = validate_recording(positions, dt, options)
+    window = segment_window(library, options)
+    min_duration, max_duration = window.shortest, window.longest
+    y = validate_recording(positions, dt, min_duration)
     for p in library:
         if p.n_dof != y.shape[1]:
             raise LibraryMismatchError(
@@ -113,14 +133,20 @@ def segment(
     if not library and not (options.learn and options.method == "dmp"):
         raise LibraryMismatchError("the library is empty and learning is off")
     velocity = smoothed_velocity(y, dt)
-    cands = local_minima(velocity_profile(velocity, dt))
+    smoothing = candidate_smoothing(library, options)
+    if smoothing == MIN_SMOOTHING:
+        cands = local_minima(velocity_profile(velocity, dt))
+    else:  # slower movements: candidates at their own time scale
+        slow = smoothed_velocity(y, dt, smoothing=smoothing)
+        cands = local_minima(velocity_profile(slow, dt, smoothing=smoothing))
     n = y.shape[0]
     nodes = np.unique(np.concatenate([[0], cands, [n - 1]])).astype(np.int64)
     params = SearchParams(
-        min_len=int(np.ceil(options.min_duration / dt)) + 1,
-        max_len=int(np.floor(options.max_duration / dt)) + 1,
+        min_len=int(np.ceil(min_duration / dt)) + 1,
+        max_len=int(np.floor(max_duration / dt)) + 1,
         dt=dt,
-        **({} if options.threshold is None else {"threshold": options.threshold}),
+        threshold=search.THRESHOLD if options.threshold is None else options.threshold,
+        new_noise=_borrowed_noise(library),
     )
     if options.method == "dtw":
         pieces_dtw = dtw_segment(y, dt, list(library), nodes, params.min_len, params.max_len)
@@ -141,21 +167,11 @@ def segment(
         )
         if progress:
             progress(1.0)
-        return SegmentationResult(segs, (), cands, np.full(cands.shape[0], np.nan), n, dt)
+        return SegmentationResult(
+            segs, (), cands, np.full(cands.shape[0], np.nan), n, dt, info=_info(window, smoothing)
+        )
 
-    matcher = LibraryMatcher(
-        y,
-        dt,
-        length_scale(y, dt),
-        min_duration=options.min_duration,
-        max_duration=options.max_duration,
-        # Pieces that start part-way into a movement (co-articulation) only in the global
-        # search: its per-segment penalty keeps such partial fits from splitting whole
-        # movements, the greedy rule has no such brake.
-        phase_offsets=PHASE_OFFSETS if options.search == "global" else (0.0,),
-        velocity=velocity,
-    )
-    matcher.extend(library)
+    matcher = library_matcher(y, dt, library, options, window=window, velocity=velocity)
     n_lib = len(library)
     noise = _borrowed_noise(library)
     learned: list[Primitive] = []
@@ -187,6 +203,7 @@ def segment(
         inner = np.array(nodes_of[1:-1], dtype=np.int64)
         cuts = overlap_cuts(pieces, dt, stopped=stopped_at(matcher.velocity, inner, dt))
         cuts = snap_to_dips(cuts, nodes_of, matcher.velocity, dt)
+
     else:
         cuts = nodes_of
     segs = []
@@ -205,13 +222,87 @@ def segment(
             last=i == len(pieces) - 1,
             phase0=p.phase0,
         )
-        segs.append(replace(seg, fit_start=int(p.start)))
+        fit = {"fit_start": int(p.start), "fit_end": int(p.end)}
+        segs.append(replace(seg, **fit, **_labelled(matcher, p, params, options)))
+    if MERGE_RESTS:
+        segs = merge_rests(segs, matcher.velocity, dt)
     scores = _candidate_scores(matcher, cands, pieces, params)
     if progress:
         progress(1.0)
     used = {p.primitive for p in pieces}
     kept = tuple(pr for j, pr in enumerate(learned) if n_lib + j in used)
-    return SegmentationResult(tuple(segs), kept, cands, scores, n, dt)
+    return SegmentationResult(
+        tuple(segs), kept, cands, scores, n, dt, info=_info(window, smoothing)
+    )
+
+
+def library_matcher(
+    y: FloatArray,
+    dt: float,
+    library: Sequence[Primitive],
+    options: SegmentOptions,
+    *,
+    window: Window | None = None,
+    velocity: FloatArray | None = None,
+) -> LibraryMatcher:
+    """The :class:`LibraryMatcher` that :func:`segment` scores ``y`` with, library added.
+
+    ``window`` defaults to :func:`segment_window` of the library and options.
+    """
+    window = segment_window(library, options) if window is None else window
+    matcher = LibraryMatcher(
+        y,
+        dt,
+        length_scale(y, dt),
+        min_duration=window.shortest,
+        max_duration=window.discrete,
+        rhythmic_max_duration=window.longest,
+        # Pieces that start part-way into a movement (co-articulation) only in the global
+        # search: its per-segment penalty keeps such partial fits from splitting whole
+        # movements, the greedy rule has no such brake.
+        phase_offsets=PHASE_OFFSETS if options.search == "global" else (0.0,),
+        velocity=velocity,
+        lock_misfit=LOCK_MISFIT if library else None,
+    )
+    matcher.extend(library)
+    return matcher
+
+
+def _labelled(matcher: LibraryMatcher, piece: Piece, params: SearchParams, options) -> dict:
+    """The confidence fields of a segment (:mod:`engine.segmentation.confidence`)."""
+    pm = matcher.match(int(piece.start), np.array([int(piece.end)]))
+    conf = piece_confidence(
+        pm,
+        0,
+        piece.primitive,
+        params.dt,
+        calibration=matcher.calibration,
+        threshold=params.threshold,
+        penalty_gap=params.new_penalty - params.penalty,
+    )
+
+    def named(i: int) -> tuple[str, str]:
+        if i == NEW_HYPOTHESIS:
+            return "new", "new"
+        prim = matcher.primitives[i]
+        return prim.key or prim.name, prim.name
+
+    r_key, r_name = named(conf.runner_up)
+    return {
+        "confidence": conf.confidence,
+        "runner_up_key": r_key,
+        "runner_up_name": r_name,
+        "margin": conf.margin,
+        "margin_new": conf.margin_new,
+        "posterior": tuple((*named(i), p) for i, p in conf.posterior),
+        "uncertain": options.min_confidence is not None
+        and conf.confidence < options.min_confidence,
+    }
+
+
+def _info(window: Window, smoothing: float) -> dict:
+    """What a run chose for itself: its window of durations and candidate time scale."""
+    return {"window": [window.shortest, window.longest], "smoothing": float(smoothing)}
 
 
 def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
@@ -361,8 +452,10 @@ def _segment_of(
         tau=float(tau),
         goal=tuple(float(v) for v in theta[:, 0]),
         p0=tuple(float(v) for v in theta[:, 1]),
-        v0=tuple(float(v) for v in theta[:, 2]),
+        # a rhythmic fit's third parameter is its amplitude, not a start velocity
+        v0=() if prim.rhythmic else tuple(float(v) for v in theta[:, 2]),
         phase0=float(phase0),
+        amplitude=tuple(float(v) for v in theta[:, 2]) if prim.rhythmic else (),
     )
 
 

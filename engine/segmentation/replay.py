@@ -38,6 +38,7 @@ def reproduce_segment(primitive: Primitive, segment: Segment, dt: float) -> Floa
         n_steps=n,
         start_velocity=v0,
         phase0=segment.phase0,
+        amplitude=np.asarray(segment.amplitude) if segment.amplitude else None,
     )
     if lead:
         return np.vstack([np.repeat(path[:1], lead, axis=0), path])

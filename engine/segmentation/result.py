@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -10,6 +11,10 @@ from numpy.typing import NDArray
 
 from engine.errors import EngineError
 from engine.primitives.primitive import Primitive
+
+#: Window of segment durations (s) of a run on an empty library (Section 5.2 of the
+#: paper: 30-300 samples at 100 Hz).
+DEFAULT_WINDOW = (0.3, 3.0)
 
 Method = Literal["dmp", "dtw"]
 Search = Literal["greedy", "global"]
@@ -30,8 +35,17 @@ class SegmentOptions:
     threshold : float or None
         Per-sample, per-DOF normalised log-likelihood below which a piece is not a match
         (the paper's ``l_min``); ``None`` uses the engine's calibrated default.
-    min_duration, max_duration : float
-        Window of segment durations in seconds (the paper's 30-300 samples at 100 Hz).
+    min_duration, max_duration : float or None
+        Window of segment durations in seconds. ``None`` (the default) takes it from the
+        library: the durations its primitives were demonstrated with, widened by their
+        duration priors (:func:`engine.segmentation.window.segment_window`); an empty
+        library (a learning-only run) uses :data:`DEFAULT_WINDOW`, the paper's 0.3-3 s.
+        Either bound may be given alone.
+    smoothing : float or None
+        Time scale in seconds of the filters behind the candidate cuts; ``None`` follows
+        the library (:func:`engine.segmentation.window.candidate_smoothing`).
+    min_confidence : float or None
+        Segments whose label has a lower posterior probability are marked ``uncertain``.
     n_basis : int
         Basis functions of newly learned primitives.
     """
@@ -40,23 +54,39 @@ class SegmentOptions:
     search: Search = "global"
     learn: bool = True
     threshold: float | None = None
-    min_duration: float = 0.3
-    max_duration: float = 3.0
+    min_duration: float | None = None
+    max_duration: float | None = None
     n_basis: int = 20
     refine: bool = False
+    smoothing: float | None = None
+    min_confidence: float | None = None
 
     def __post_init__(self) -> None:
         if self.method not in ("dmp", "dtw"):
             raise EngineError(f"method must be 'dmp' or 'dtw', got {self.method!r}")
         if self.search not in ("greedy", "global"):
             raise EngineError(f"search must be 'greedy' or 'global', got {self.search!r}")
-        if not (0 < self.min_duration < self.max_duration):
+        if self.min_confidence is not None and not 0.0 <= self.min_confidence <= 1.0:
+            raise EngineError(f"min_confidence must be in [0, 1], got {self.min_confidence}")
+        for name in ("min_duration", "max_duration", "smoothing"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0):
+                raise EngineError(f"{name} must be a positive number of seconds, got {value}")
+        if (
+            self.min_duration is not None
+            and self.max_duration is not None
+            and not self.min_duration < self.max_duration
+        ):
             raise EngineError(
-                "need 0 < min_duration < max_duration, got "
-                f"{self.min_duration}, {self.max_duration}"
+                f"need min_duration < max_duration, got {self.min_duration}, {self.max_duration}"
             )
         if self.n_basis < 2:
             raise EngineError(f"n_basis must be at least 2, got {self.n_basis}")
+
+
+def _finite(value: float | None) -> float | None:
+    """``value`` for JSON: ``None`` where it is missing or not finite."""
+    return None if value is None or not np.isfinite(value) else float(value)
 
 
 @dataclass(frozen=True)
@@ -74,6 +104,20 @@ class Segment:
     overlap of two co-articulated movements (see :func:`engine.segmentation.pipeline.overlap_cuts`),
     and a few samples either side when it was moved to a speed dip
     (:func:`engine.segmentation.cut_prior.snap_to_dips`). ``None`` means ``start``.
+    ``fit_end`` is the last sample of the piece the primitive was fitted to (``None``:
+    ``end - 1``); a segment reported to end later also holds a rest that followed it
+    (:mod:`engine.segmentation.rests`).
+    For a rhythmic primitive ``goal`` is the centre of the cycle, ``tau`` one over its
+    period, ``phase0`` its phase at ``fit_start`` (cycles) and ``amplitude`` its fitted
+    amplitude per DOF (empty for a discrete primitive).
+
+    How sure the label is (:mod:`engine.segmentation.confidence`; ``None`` for the DTW
+    baseline): ``confidence`` is the posterior probability of the primitive over the
+    library's primitives and "a new primitive" (key ``"new"``), ``runner_up_key`` /
+    ``runner_up_name`` the best alternative, ``margin`` and ``margin_new`` the per-sample
+    log-likelihood ratios (per DOF) against it and against a new primitive,
+    ``posterior`` the most probable hypotheses as ``(key, name, probability)``, and
+    ``uncertain`` marks a confidence below ``SegmentOptions.min_confidence``.
     """
 
     start: int
@@ -90,6 +134,15 @@ class Segment:
     v0: tuple[float, ...] = ()
     phase0: float = 0.0
     fit_start: int | None = None
+    fit_end: int | None = None
+    amplitude: tuple[float, ...] = ()
+    confidence: float | None = None
+    runner_up_key: str | None = None
+    runner_up_name: str | None = None
+    margin: float | None = None
+    margin_new: float | None = None
+    posterior: tuple[tuple[str, str, float], ...] = ()
+    uncertain: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -106,7 +159,83 @@ class Segment:
             "goal": list(self.goal),
             "phase0": self.phase0,
             "fit_start": self.start if self.fit_start is None else self.fit_start,
+            "fit_end": self.end - 1 if self.fit_end is None else self.fit_end,
+            **({"amplitude": list(self.amplitude)} if self.amplitude else {}),
+            "confidence": self.confidence,
+            "runner_up_key": self.runner_up_key,
+            "runner_up_name": self.runner_up_name,
+            "margin": _finite(self.margin),
+            "margin_new": _finite(self.margin_new),
+            "posterior": [{"key": k, "name": n, "probability": p} for k, n, p in self.posterior],
+            "uncertain": self.uncertain,
         }
+
+
+@dataclass(frozen=True)
+class Run:
+    """Consecutive segments of one primitive: a repeated movement, or one phase.
+
+    ``first`` and ``count`` index :attr:`SegmentationResult.segments`; ``start`` / ``end``
+    (samples, end exclusive) and ``t_start`` / ``t_end`` (s) span them all.
+    """
+
+    start: int
+    end: int
+    t_start: float
+    t_end: float
+    primitive_key: str
+    primitive_name: str
+    learned: bool
+    first: int
+    count: int
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "start": self.start,
+            "end": self.end,
+            "t_start": self.t_start,
+            "t_end": self.t_end,
+            "primitive_key": self.primitive_key,
+            "primitive_name": self.primitive_name,
+            "learned": self.learned,
+            "first": self.first,
+            "count": self.count,
+        }
+
+
+def runs_of(segments: Sequence[Segment]) -> tuple[Run, ...]:
+    """Consecutive segments of the same primitive merged, with their count."""
+    out: list[Run] = []
+    for i, s in enumerate(segments):
+        if out and out[-1].primitive_key == s.primitive_key:
+            last = out[-1]
+            out[-1] = Run(
+                last.start,
+                s.end,
+                last.t_start,
+                s.t_end,
+                last.primitive_key,
+                last.primitive_name,
+                last.learned,
+                last.first,
+                last.count + 1,
+            )
+        else:
+            out.append(
+                Run(
+                    s.start,
+                    s.end,
+                    s.t_start,
+                    s.t_end,
+                    s.primitive_key,
+                    s.primitive_name,
+                    s.learned,
+                    i,
+                    1,
+                )
+            )
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -128,6 +257,12 @@ class SegmentationResult:
     n_samples : int
     dt : float
         Sample period in seconds.
+    info : dict
+        What the run chose for itself: ``window`` (the shortest and longest segment, s)
+        and ``smoothing`` (the candidate filters' time scale, s).
+
+    :attr:`runs` merges consecutive segments of one primitive (the strokes of a
+    repeated movement come back as one run with their count).
     """
 
     segments: tuple[Segment, ...]
@@ -138,10 +273,16 @@ class SegmentationResult:
     dt: float
     info: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def runs(self) -> tuple[Run, ...]:
+        """Consecutive segments of one primitive merged (:func:`runs_of`)."""
+        return runs_of(self.segments)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form (learned primitives as their keys)."""
         return {
             "segments": [s.to_dict() for s in self.segments],
+            "runs": [r.to_dict() for r in self.runs],
             "learned_primitives": [p.key for p in self.learned],
             "candidates": self.candidates.tolist(),
             "candidate_scores": [
@@ -149,4 +290,5 @@ class SegmentationResult:
             ],
             "n_samples": self.n_samples,
             "sample_rate": 1.0 / self.dt,
+            **({"window": list(self.info["window"])} if "window" in self.info else {}),
         }

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.matching import priors
 from engine.matching.matcher import LibraryMatcher, PieceMatches
 from engine.matching.scoring import piece_extent
 
@@ -61,6 +62,8 @@ NEW_MIN_EXTENT = 0.5
 #: library (``explained``): without the limit a new movement swallowed a well-fitted
 #: neighbour (one piece instead of two saves a penalty and a cut).
 EXPLAINED_SHARE = 0.75
+NEW_LEVEL = "borrowed"
+NEW_PRIOR_SHARE = 0.0
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
 REFINE_RADIUS = 0.15
 
@@ -94,6 +97,18 @@ class SearchParams:
     new_after_new: float = NEW_AFTER_NEW
     baseline: float = BASELINE
     threshold: float = THRESHOLD
+    #: relative noise variance per DOF a learned primitive gets (valuing new pieces)
+    new_noise: FloatArray | None = None
+
+
+def typical_prior_cost() -> float:
+    """What the priors of :mod:`engine.matching.priors` cost a typical instance (s).
+
+    A new piece is valued as an instance of its best primitive at the novelty threshold
+    (see the module docstring); such an instance also pays its priors, ``z**2 / 2`` of
+    mean 1/2 for each of the duration and the goal offsets.
+    """
+    return 0.5 * (priors.DURATION_WEIGHT + priors.OFFSET_WEIGHT)
 
 
 def _edges(nodes: NDArray[np.int64], i: int, p: SearchParams) -> NDArray[np.int64]:
@@ -159,13 +174,26 @@ def global_search(
             [np.full(up.shape[0], i), np.full(up.shape[0], from_state), up]
         )
         if allow_new:
-            # same noise level as the best primitive, misfit at the threshold
-            fit = -0.5 * pm.misfit[m, np.arange(js.shape[0])]
-            level = sc - fit
             a = int(nodes[i])
             ext = piece_extent(matcher.y[a : int(nodes[js[-1]]) + 1])[nodes[js] - a]
-            level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
-            new_val = dur * (level + params.threshold) - params.new_penalty - ends_cost[js]
+            if NEW_LEVEL == "median" and params.new_noise is not None:
+                # the noise a learned primitive gets (the library's median), misfit at
+                # the threshold
+                eff = np.maximum(ext, NEW_MIN_EXTENT * matcher.scale) / matcher.scale
+                level = -0.5 * np.mean(np.log(2 * np.pi * params.new_noise)) - np.log(eff)
+            else:
+                # same noise level as the best primitive, its calibrated misfit at the
+                # threshold (the level leaves out what the priors cost the primitive)
+                level = pm.level[m, np.arange(js.shape[0])] + params.threshold * (
+                    matcher.calibration[m] - 1.0
+                )
+                level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
+            new_val = (
+                dur * (level + params.threshold)
+                - params.new_penalty
+                - NEW_PRIOR_SHARE * typical_prior_cost()
+                - ends_cost[js]
+            )
             if loose is not None:
                 n_all = nodes[js] - a
                 n_explained = n_all - (loose[nodes[js]] - loose[a])

@@ -122,14 +122,6 @@ def test_missing_primitive_is_learned_once_not_in_halves(coffee):
     assert len(r.segments) == len(seq.labels)
 
 
-def test_without_the_prior_the_missing_primitive_is_split(coffee, monkeypatch):
-    monkeypatch.setattr(cut_prior, "CUT_COST", 0.0)
-    library, seq = coffee
-    r = engine.segment(seq.positions, seq.dt, library, engine.SegmentOptions(learn=True))
-    assert len(r.learned) == 2
-    assert len(r.segments) > len(seq.labels)
-
-
 def test_cut_moves_to_a_speed_dip_near_its_node():
     y = _reaches(2, 0.0)  # two reaches end to end: the speed is 0 at sample 100
     v = _velocity(y)

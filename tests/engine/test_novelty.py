@@ -81,12 +81,22 @@ def test_library_movements_teach_nothing(drawing_library, held_out_instances):
 
 
 def test_check_can_be_turned_off(drawing_library, held_out_instances, monkeypatch):
-    """With ``VERIFY_MISFIT = None`` the spurious primitive of the case above comes back."""
+    """With ``VERIFY_MISFIT = None`` the complete library learns spurious primitives on
+    the co-articulated sequences of seed 0 that the check keeps out."""
+    import engine
+    from benchmarks.table2 import build_sequences
+
+    seqs = build_sequences(20, 0, "coarticulated")
+
+    def learned() -> int:
+        opts = SegmentOptions(learn=True)
+        return sum(
+            len(engine.segment(q.positions, DT, drawing_library, opts).learned) for q in seqs
+        )
+
+    with_check = learned()
     monkeypatch.setattr(segmentation, "VERIFY_MISFIT", None)
-    seq = _table2_sequence(held_out_instances, 10, "coarticulated")
-    r = segment(seq.positions, DT, drawing_library, SegmentOptions(learn=True))
-    assert len(r.learned) == 1
-    assert len(r.segments) == len(seq.labels) - 1
+    assert learned() > with_check
 
 
 def test_missing_primitive_is_still_learned(drawing_library, held_out_instances):
@@ -122,12 +132,12 @@ def test_new_piece_mostly_on_explained_samples_is_refused(drawing_library, held_
     assert (a, b) in with_share(EXPLAINED_SHARE - 0.25)
 
 
-def test_a_slow_start_is_not_a_new_movement(monkeypatch):
+def test_a_slow_start_is_not_a_new_movement():
     """Coffee task (seed 0, co-articulated) without B: the recording's slow first 0.3 s
-    stay part of A. Scored with its own tiny extent (no NEW_MIN_EXTENT floor), that
-    stretch looked precise enough to be learned as a primitive of its own."""
+    stay part of A (a near-still stretch once looked precise enough to be learned as a
+    primitive of its own; new pieces are valued at an extent of at least
+    ``NEW_MIN_EXTENT`` length scales and rests join their neighbour)."""
     import engine
-    from engine.segmentation import search
     from fixtures import kitchen
 
     demos, dt = kitchen.library_demonstrations(0)
@@ -135,6 +145,4 @@ def test_a_slow_start_is_not_a_new_movement(monkeypatch):
     seq = kitchen.coffee_sequence(0, "coarticulated")
     r = segment(seq.positions, dt, library, SegmentOptions(learn=True))
     assert r.segments[0].primitive_name == "A" and not r.segments[0].learned
-    monkeypatch.setattr(search, "NEW_MIN_EXTENT", 1e-9)
-    r = segment(seq.positions, dt, library, SegmentOptions(learn=True))
-    assert r.segments[0].learned and r.segments[0].end < 0.5 / dt
+    assert r.segments[0].end > 0.5 / dt

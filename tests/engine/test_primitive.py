@@ -61,7 +61,9 @@ def test_document_holds_only_plain_types(primitive):
     def plain(v) -> bool:
         if isinstance(v, list):
             return all(plain(x) for x in v)
-        return type(v) in (str, bool, int, float)
+        if isinstance(v, dict):
+            return all(isinstance(k, str) and plain(x) for k, x in v.items())
+        return v is None or type(v) in (str, bool, int, float)
 
     doc = primitive.to_dict()
     assert all(plain(v) for v in doc.values()), {k: type(v) for k, v in doc.items()}
