@@ -147,14 +147,16 @@ def fit_shape(
     rows, targets, periods, centres, kept, used = [], [], [], [], [], []
     for i, (d, phi) in enumerate(zip(demos, phases, strict=True)):
         cycles = (phi[-1] - phi[0]) / (2.0 * np.pi)
-        duration = (d.shape[0] - 1) * dt
         if cycles < 1.0:
             continue
-        periods.append(duration / cycles)
         edge = 2.0 * np.pi * EDGE_CYCLES
         inner = (phi >= phi[0] + edge) & (phi <= phi[-1] - edge)
         if np.count_nonzero(inner) < n_basis:
             inner = np.ones(d.shape[0], dtype=bool)
+        # the period from the phase's mean slope inside (the ends are less reliable)
+        t = np.arange(d.shape[0]) * dt
+        slope = np.polyfit(t[inner], phi[inner], 1)[0]
+        periods.append(2.0 * np.pi / max(float(slope), 1e-12))
         centre = d[inner].mean(axis=0)
         centres.append(centre)
         rows.append(shape_activations(np.mod(phi[inner], 2.0 * np.pi), n_basis))

@@ -23,7 +23,7 @@ from tests.service.live_server import http_client, import_drawing_library, wait_
 from tests.service.test_crash_consistency import killable_server
 from tests.service.test_e2e_server import ROOT
 
-pytestmark = [pytest.mark.anyio, pytest.mark.usefixtures("needs_engine")]
+pytestmark = pytest.mark.anyio
 
 HOOK = Path(__file__).parent / "poison"
 

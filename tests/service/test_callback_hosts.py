@@ -133,7 +133,6 @@ async def test_submission_refuses_a_host_resolving_to_a_private_address(
 
 
 @pytest.mark.anyio
-@pytest.mark.usefixtures("needs_engine")
 async def test_a_name_rebound_to_a_private_address_after_submission_is_not_sent(
     make_settings, helpers
 ) -> None:

@@ -11,13 +11,9 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any
 
-import pytest
-
 from tests.service.conftest import build_sequence_csv
 from tests.service.live_server import SECRET, http_client, import_drawing_library, wait_job
 from tests.service.test_crash_consistency import kill_group, killable_server
-
-pytestmark = pytest.mark.usefixtures("needs_engine")
 
 CALLBACK_ENV = {"DMPSEG_CALLBACK_SECRET": SECRET, "DMPSEG_CALLBACK_HOSTS": "127.0.0.1"}
 

@@ -82,7 +82,6 @@ def test_segment_stores_a_job_and_prints_json(
     store.close()
 
 
-@pytest.mark.usefixtures("needs_engine")
 def test_segment_split_and_window_flags_reach_the_job(
     tmp_path: Path, drawing_csv: bytes, capsys: pytest.CaptureFixture
 ) -> None:

@@ -14,7 +14,6 @@ from tests.service.conftest import build_csv
 pytestmark = pytest.mark.anyio
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_a_trained_primitive_exported_and_imported_has_equal_parameters(client) -> None:
     """Trained (origin demonstrations) in one library, imported (origin imported) in
     another: the two exports carry the same parameters and differ only in origin."""

@@ -67,7 +67,6 @@ async def test_turtlebot_with_max_gap_2_reads_about_2690_samples(client) -> None
 
 
 @needs_turtlebot
-@pytest.mark.usefixtures("needs_engine")
 async def test_turtlebot_split_segments_both_parts_and_no_segment_spans_the_gap(
     client, helpers
 ) -> None:
@@ -101,7 +100,6 @@ def assert_segments_inside_parts(result: dict) -> None:
     assert sum(p["end"] - p["start"] for p in parts) == sum(s["end"] - s["start"] for s in segments)
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_split_csv_segments_each_part_in_the_whole_time_base(client, helpers) -> None:
     """A CSV with a 1 s hole, split: parts and gap in the result, segments per part, a plot."""
     await helpers.import_trained_drawing_library(client)
@@ -124,7 +122,6 @@ async def test_split_csv_segments_each_part_in_the_whole_time_base(client, helpe
     assert plot.status_code == 200 and plot.content.startswith(b"\x89PNG")
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_a_part_shorter_than_the_shortest_segment_is_left_out_with_a_warning(
     client, helpers
 ) -> None:
@@ -206,7 +203,6 @@ async def test_bad_training_time_range_is_422_naming_the_field(client) -> None:
     assert_names_field(response, "time_range")
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_training_reads_only_the_time_range(client) -> None:
     """A primitive trained with time_range=0,1 lasts about that second."""
     await client.post("/libraries", json={"name": "two", "dof": 2})
@@ -219,7 +215,6 @@ async def test_training_reads_only_the_time_range(client) -> None:
     assert response.json()["parameters"]["duration"] == pytest.approx(1.0, abs=0.02)
 
 
-@pytest.mark.usefixtures("needs_engine")
 async def test_window_is_stored_in_the_job_and_bounds_the_segments(make_settings, helpers) -> None:
     """min/max_duration reach the engine (pieces within 0.3-0.9 s) and the job's options."""
     app = helpers.running_app(make_settings())
