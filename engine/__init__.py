@@ -29,12 +29,14 @@ from engine.segmentation import (
     Segment,
     SegmentationResult,
     SegmentOptions,
+    Window,
     candidate_points,
     cut_profile,
     dtw_distance,
     recognise,
     reproduce_segment,
     segment,
+    segment_window,
 )
 from engine.stochastic import (
     EMResult,
@@ -63,6 +65,7 @@ __all__ = [
     "Segment",
     "SegmentOptions",
     "SegmentationResult",
+    "Window",
     "SmootherResult",
     "candidate_points",
     "complete_trajectory",
@@ -79,6 +82,7 @@ __all__ = [
     "rollout",
     "rts_smoother",
     "segment",
+    "segment_window",
     "train_primitive",
     "warm_up",
 ]

@@ -23,6 +23,7 @@ from engine.matching.response import response_bank
 from engine.matching.rhythmic import PHASES, RhythmicStack, period_grid
 from engine.matching.scoring import (
     StackFits,
+    duration_grid,
     fit_stack_starts,
     model_constants,
     tau_grid,
@@ -55,13 +56,10 @@ class PieceMatches:
     misfit : ndarray, shape (n_primitives, n_ends)
         Reduced chi-square of each fit (see :class:`engine.matching.scoring.PieceFits`).
     phase0 : ndarray, shape (n_primitives, n_ends)
-    prior : ndarray, shape (n_primitives, n_ends)
-        What the duration and goal-offset priors (:mod:`engine.matching.priors`) took
-        off each score, in the score's unit (per sample): ``score + prior`` is the fit
-        without them.
     level : ndarray, shape (n_primitives, n_ends)
-        The noise level of each fit: ``score`` without its misfit and priors (the score a
-        perfect fit would get).
+        The noise level of each fit: ``score`` without its misfit and without what the
+        duration and goal-offset priors (:mod:`engine.matching.priors`) took off it (the
+        score a perfect fit would get).
 
     ``misfit`` is calibrated: the reduced chi-square divided by the primitive's
     calibration (:attr:`engine.Demonstrations.calibration`, how much worse it fits held-out
@@ -75,7 +73,6 @@ class PieceMatches:
     best_theta: FloatArray
     misfit: FloatArray
     phase0: FloatArray
-    prior: FloatArray
     level: FloatArray
 
     def best(self) -> tuple[NDArray[np.int64], FloatArray]:
@@ -189,6 +186,7 @@ class LibraryMatcher:
         priors: bool = True,
         lock_misfit: float | None = None,
         rhythmic_max_duration: float | None = None,
+        durations: tuple[float, float] | None = None,
     ) -> None:
         self.learned_noise = learned_noise
         #: score matches with the duration and goal-offset priors of each primitive
@@ -209,7 +207,11 @@ class LibraryMatcher:
         self.y = y
         self.dt = dt
         self.scale = scale
-        self.taus = tau_grid(min_duration, max_duration)
+        #: the time scales rows are built for: the movement durations ``durations`` (s)
+        #: may have, else every duration a piece of the window could cover
+        self.taus = (
+            tau_grid(min_duration, max_duration) if durations is None else duration_grid(*durations)
+        )
         self.max_len = int(np.floor(max_duration / dt)) + 1
         #: longest piece a rhythmic primitive may explain (samples)
         self.rhythmic_len = (
@@ -496,13 +498,11 @@ class LibraryMatcher:
                 fresh = by_request.get(r_i)
                 if done == 0 and fresh is not None:
                     # nothing cached before: the fits as they come
-                    score, tau, theta_all, misfit, phase0, prior, level = fresh
+                    score, tau, theta_all, misfit, phase0, _, level = fresh
                     self._lock(score, misfit)
                     m = np.argmax(score, axis=0)
                     best_theta = theta_all[m, np.arange(n_e)]
-                    out = PieceMatches(
-                        start, ends, score, tau, best_theta, misfit, phase0, prior, level
-                    )
+                    out = PieceMatches(start, ends, score, tau, best_theta, misfit, phase0, level)
                     self._remember(keys[r_i][0], out)
                     results[r_i] = out
                     continue
@@ -510,25 +510,24 @@ class LibraryMatcher:
                 tau = np.zeros((n_p, n_e))
                 misfit = np.full((n_p, n_e), np.inf)
                 phase0 = np.zeros((n_p, n_e))
-                prior = np.zeros((n_p, n_e))
                 level = np.full((n_p, n_e), -np.inf)
                 theta = np.zeros((n_e, n_dof, 3))
                 hit = self._cache.get(keys[r_i][0])
                 if hit is not None:
                     score[:done], tau[:done] = hit.score, hit.tau
                     misfit[:done], phase0[:done] = hit.misfit, hit.phase0
-                    prior[:done], level[:done] = hit.prior, hit.level
+                    level[:done] = hit.level
                     theta[:] = hit.best_theta
                 fresh = by_request.get(r_i)
                 if fresh is not None:
                     score[done:], tau[done:], _, misfit[done:], phase0[done:] = fresh[:5]
-                    prior[done:], level[done:] = fresh[5], fresh[6]
+                    level[done:] = fresh[6]
                     self._lock(score, misfit)
                     # the first best of all: a primitive added since wins only if better
                     m = np.argmax(score, axis=0)
                     won = np.nonzero(m >= done)[0]
                     theta[won] = fresh[2][m[won] - done, won]
-                out = PieceMatches(start, ends, score, tau, theta, misfit, phase0, prior, level)
+                out = PieceMatches(start, ends, score, tau, theta, misfit, phase0, level)
                 self._remember(keys[r_i][0], out)
                 results[r_i] = out
         return [r for r in results if r is not None]
@@ -591,7 +590,6 @@ class LibraryMatcher:
                 pm.best_theta[at],
                 pm.misfit[:, at],
                 pm.phase0[:, at],
-                pm.prior[:, at],
                 pm.level[:, at],
             )
         return None

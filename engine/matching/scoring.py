@@ -363,6 +363,13 @@ def piece_extent(y: FloatArray) -> FloatArray:
     return np.maximum((hi - lo).max(axis=1), 1e-300)
 
 
+def duration_grid(shortest: float, longest: float, *, step: float = 1.03) -> FloatArray:
+    """Geometric grid of ``tau`` for movements of ``shortest`` .. ``longest`` seconds."""
+    lo, hi = 1.0 / longest, 1.0 / shortest
+    n = int(np.ceil(np.log(hi / lo) / np.log(step))) + 1
+    return lo * step ** np.arange(n)
+
+
 def tau_grid(min_duration: float, max_duration: float, *, step: float = 1.03) -> FloatArray:
     """Geometric grid of ``tau`` covering pieces of ``min_duration`` .. ``max_duration`` s."""
     lo = R_LO / max_duration

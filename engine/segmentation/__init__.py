@@ -17,6 +17,7 @@ from engine.segmentation.pipeline import segment
 from engine.segmentation.recognition import Recognition, recognise
 from engine.segmentation.replay import reproduce_segment
 from engine.segmentation.result import Run, Segment, SegmentationResult, SegmentOptions
+from engine.segmentation.window import Window, segment_window
 
 __all__ = [
     "Recognition",
@@ -24,10 +25,12 @@ __all__ = [
     "Segment",
     "SegmentOptions",
     "SegmentationResult",
+    "Window",
     "candidate_points",
     "cut_profile",
     "dtw_distance",
     "recognise",
     "reproduce_segment",
     "segment",
+    "segment_window",
 ]

@@ -257,6 +257,7 @@ def library_matcher(
         min_duration=window.shortest,
         max_duration=window.discrete,
         rhythmic_max_duration=window.longest,
+        durations=window.durations,
         # Pieces that start part-way into a movement (co-articulation) only in the global
         # search: its per-segment penalty keeps such partial fits from splitting whole
         # movements, the greedy rule has no such brake.

@@ -43,11 +43,14 @@ class Window:
 
     ``shortest .. longest`` bound every piece; discrete primitives explain pieces of at
     most ``discrete`` (their own duration ranges), rhythmic ones pieces up to ``longest``.
+    ``durations`` is the union of the discrete primitives' duration ranges (the movement
+    durations the matcher builds rows for; ``None``: every duration the window allows).
     """
 
     shortest: float
     longest: float
     discrete: float
+    durations: tuple[float, float] | None = None
 
 
 def _rhythmic_longest(primitive: Primitive) -> float:
@@ -74,25 +77,29 @@ def segment_window(library: Sequence[Primitive], options: SegmentOptions) -> Win
     discrete = [p for p in library if not p.rhythmic]
     rhythmic = [p for p in library if p.rhythmic]
     d_hi = hi
+    durations = None
     if discrete:
         ranges = [match_prior(p).duration_range() for p in discrete]
-        lo = min(r[0] for r in ranges) * SHORT_SHARE
-        d_hi = hi = max(r[1] for r in ranges) * R_HI
+        durations = (min(r[0] for r in ranges), max(r[1] for r in ranges))
+        lo = durations[0] * SHORT_SHARE
+        d_hi = hi = durations[1] * R_HI
     if rhythmic:
         r_lo = min(match_prior(p).duration_range()[0] for p in rhythmic) * MIN_CYCLES
         lo = min(lo, r_lo) if discrete else r_lo
         hi = max([hi if discrete else 0.0] + [_rhythmic_longest(p) for p in rhythmic])
     if options.min_duration is not None:
         lo = options.min_duration
+        durations = None
     if options.max_duration is not None:
         hi = options.max_duration
+        durations = None
     if not lo < hi:
         bound = "max_duration" if options.max_duration is not None else "min_duration"
         given = options.max_duration if options.max_duration is not None else options.min_duration
         raise EngineError(
             f"{bound}={given} s leaves no window with the library's durations ({lo:.3g}-{hi:.3g} s)"
         )
-    return Window(lo, hi, max(min(d_hi, hi), lo * 1.01))
+    return Window(lo, hi, max(min(d_hi, hi), lo * 1.01), durations)
 
 
 def candidate_smoothing(library: Sequence[Primitive], options: SegmentOptions) -> float:

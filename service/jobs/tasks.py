@@ -193,13 +193,14 @@ def _segment_parts(
     notes: list[str] = []
     total = sum(parts.lengths)
     done = 0
-    shortest = int(math.ceil(segment_options.min_duration * trajectories[0].sample_rate)) + 1
+    shortest_s = engine.segment_window(library, segment_options).shortest
+    shortest = int(math.ceil(shortest_s * trajectories[0].sample_rate)) + 1
     for index, (trajectory, offset) in enumerate(zip(trajectories, parts.offsets, strict=True)):
         if len(trajectories) > 1 and trajectory.n_samples < shortest:
             notes.append(
                 f"part {index + 1} of {len(trajectories)} "
                 f"({(trajectory.n_samples - 1) * trajectory.dt:.3f} s) is shorter than the "
-                f"shortest segment ({segment_options.min_duration:g} s): not segmented"
+                f"shortest segment ({shortest_s:.3g} s): not segmented"
             )
             done += trajectory.n_samples
             continue

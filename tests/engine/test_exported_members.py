@@ -16,6 +16,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 EXPECTED = {
+    "Window",
+    "segment_window",
     "Demonstrations",
     "Run",
     "EMResult",
