@@ -46,6 +46,7 @@ from urllib.parse import urlsplit
 
 import httpx
 
+from benchmarks import load_startup
 from service.client.local_server import free_port, serve_command, stop, wait_healthy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -352,12 +353,15 @@ def require_loopback(url: str) -> None:
 
 
 @contextlib.contextmanager
-def local_server(workers: int, api_key: str | None) -> Iterator[str]:
+def local_server(
+    workers: int, api_key: str | None, extra_env: dict[str, str] | None = None
+) -> Iterator[str]:
     """`dmpseg serve` on a free loopback port with a fresh temporary database."""
     with tempfile.TemporaryDirectory(prefix="dmpseg-load-") as directory:
         port = free_port()
         env = {**os.environ, "PYTHONPATH": str(ROOT), "DMPSEG_SEED_LIBRARIES": "true"}
         env["DMPSEG_API_KEYS"] = api_key or ""
+        env.update(extra_env or {})
         command = serve_command(port, Path(directory) / "db.sqlite3", workers)
         with (Path(directory) / "server.log").open("wb") as log:
             process = subprocess.Popen(command, cwd=ROOT, env=env, stderr=log)
@@ -389,7 +393,17 @@ def main(argv: list[str] | None = None) -> int:
         help="bundled samples to upload, in turn: drawing (CSV), kitchen (MCAP)",
     )
     parser.add_argument("--json", type=Path, help="also write the report here")
+    parser.add_argument(
+        "--startup",
+        action="store_true",
+        help="instead: 20 short recordings right after start, then again (first/steady pass)",
+    )
+    parser.add_argument(
+        "--cold-cache", action="store_true", help="--startup with an empty NUMBA_CACHE_DIR"
+    )
     args = parser.parse_args(argv)
+    if args.startup:
+        return startup_main(args)
     if args.duration <= 0 or args.clients < 1 or args.readers < 0:
         parser.error("--duration must be > 0, --clients >= 1, --readers >= 0")
     names = [name.strip() for name in args.samples.split(",") if name.strip()]
@@ -411,6 +425,22 @@ def main(argv: list[str] | None = None) -> int:
         report["workers"] = args.workers
     failures = problems(report, own_server=not args.url)
     print_report(report, failures)
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=2))
+    return 1 if failures else 0
+
+
+def startup_main(args: argparse.Namespace) -> int:
+    """``--startup``: the first and the steady pass on a server started here."""
+    with load_startup.numba_cache(args.cold_cache) as extra:
+        started = time.monotonic()
+        with local_server(args.workers, None, extra) as base:
+            health_after = time.monotonic() - started
+            report = asyncio.run(load_startup.drive(base))
+    report.update(workers=args.workers, cold_cache=args.cold_cache, health_after_s=health_after)
+    load_startup.print_startup(report)
+    failures = load_startup.startup_problems(report)
+    print("FAIL: " + "; ".join(failures) if failures else "OK: every job succeeded")
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
     return 1 if failures else 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import pytest
 
 from benchmarks.load import audit, job_times, percentiles, problems, require_loopback
+from benchmarks.load_startup import pass_summary, recordings
 
 
 def _job(job_id: str, status: str = "succeeded") -> dict:
@@ -82,3 +83,32 @@ def test_job_times_average_the_server_timestamps_per_library() -> None:
     ]
     times = job_times(["a", "b"], jobs)
     assert times == {"lib": {"jobs": 2, "mean_queued_s": 2.0, "mean_running_s": 4.0}}
+
+
+def test_startup_pass_rates_are_samples_over_job_time() -> None:
+    """A pass's rates divide each job's samples by its run time; waits are created to started."""
+    stamp = "2025-01-01T12:00:{:06.3f}Z".format
+    jobs = [
+        {
+            "status": "succeeded",
+            "created_at": stamp(0),
+            "started_at": stamp(s),
+            "finished_at": stamp(f),
+            "result": {"n_samples": n},
+        }
+        for s, f, n in ((1, 1.5, 1000), (2, 2.1, 2000), (3, 3.25, 500))
+    ]
+    summary = pass_summary([*jobs, {"status": "failed"}], wall_s=4.0)
+    assert (summary["jobs"], summary["succeeded"]) == (4, 3)
+    assert summary["median_samples_per_s"] == pytest.approx(2000.0)
+    assert summary["slowest_samples_per_s"] == pytest.approx(2000.0)
+    assert summary["median_job_s"] == pytest.approx(0.25)
+    assert summary["median_queued_s"] == pytest.approx(2.0)
+    assert summary["samples_per_wall_s"] == pytest.approx(875.0)
+
+
+def test_startup_recordings_are_twenty_short_drawing_csvs() -> None:
+    """The cold-path pass sends 20 distinct 2D CSV recordings of a few hundred samples."""
+    items = recordings()
+    assert len(items) == 20 and len({data for _, data, _ in items}) == 20
+    assert all(data.startswith(b"t,x,y\n") and 300 <= n <= 1000 for _, data, n in items)
