@@ -351,6 +351,12 @@ class LibraryMatcher:
         for p in primitives:
             self.add(p)
 
+    def prepare(self) -> None:
+        """Stack the discrete primitives' tables now (else at the first match; memoised)."""
+        for s_i in range(len(self._stacks)):
+            if s_i not in self._learned and s_i not in self._rhythmic:
+                self._stack(s_i).arrays()
+
     def _fit_many(
         self, starts: list[int], lengths: list[NDArray[np.int64]], done: int
     ) -> list[tuple[FloatArray, ...]]:

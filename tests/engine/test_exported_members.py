@@ -43,6 +43,7 @@ EXPECTED = {
     "learn_primitive",
     "log_evidence",
     "piece_evidence",
+    "prepare_library",
     "recognise",
     "reproduce_segment",
     "rollout",
