@@ -89,6 +89,10 @@ class Settings(BaseSettings):
     executor : str
         ``local`` (a process pool of ``workers`` processes) or the address of a Dask
         scheduler, ``tcp://host:port`` (needs ``dmpseg[dask]``). ``DMPSEG_EXECUTOR``.
+    warm_up : bool
+        Warm every worker before the first job (kernels loaded, the tables of the
+        libraries in use built) and again after a library in use changed; ``/ready``
+        is 503 until the first warm-up ended. ``DMPSEG_WARM_UP``.
     """
 
     model_config = SettingsConfigDict(env_prefix="DMPSEG_", extra="ignore")
@@ -103,6 +107,7 @@ class Settings(BaseSettings):
     callback_hosts: Annotated[list[str], NoDecode] = Field(default_factory=list)
     job_timeout: float = Field(default=600.0, gt=0, le=7 * 24 * 3600)
     executor: str = "local"
+    warm_up: bool = True
 
     @field_validator("api_keys", mode="before")
     @classmethod

@@ -2,7 +2,7 @@
 
 The lifespan opens the SQLite store, the executor (the local worker pool or a Dask
 client), its progress channel and the job runner (re-queueing unfinished jobs), seeds
-an empty database, and closes them all.
+an empty database, starts warming the workers in the background, and closes them all.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from service.jobs.executor import Executor
 from service.jobs.progress import ProgressHub
 from service.jobs.runner import JobRunner
 from service.jobs.seed import seed_default_libraries
+from service.jobs.warmup import Warmer
 from service.problems import PROBLEM_MEDIA_TYPE
 from service.settings import Settings
 from service.store import Store
@@ -72,6 +73,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         pool.shutdown()
         store.close()
         raise
+    warmer = Warmer(store, pool, enabled=settings.warm_up)
     runner = JobRunner(
         store,
         pool,
@@ -81,11 +83,14 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         callback_secret=settings.callback_secret,
         callback_hosts=tuple(settings.callback_hosts),
         job_timeout=settings.job_timeout,
+        warmer=warmer,
     )
     app.state.store, app.state.pool, app.state.runner = store, pool, runner
+    app.state.warmer = warmer
     try:
         if settings.seed_libraries:
             await seed_default_libraries(store, pool)
+        warmer.start()
         await runner.start()
         logger.info(
             "dmpseg %s ready: db=%s executor=%s workers=%d job_timeout=%gs auth=%s",
@@ -98,6 +103,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         )
         yield
     finally:
+        await warmer.stop()
         await runner.stop()
         progress.stop()
         pool.shutdown()

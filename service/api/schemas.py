@@ -42,6 +42,7 @@ class Ready(BaseModel):
                     "database": "ok",
                     "executor": "local",
                     "workers": 2,
+                    "warm": True,
                 }
             ]
         }
@@ -52,6 +53,11 @@ class Ready(BaseModel):
     database: Literal["ok"] = "ok"
     executor: str = Field(description="`local` or `dask`")
     workers: int = Field(description="Live worker processes (local) or Dask workers")
+    warm: bool = Field(
+        default=True,
+        description="The first warm-up of the workers has ended (kernels loaded, the "
+        "tables of the libraries in use built); /ready is 503 until then",
+    )
 
 
 # --- libraries -------------------------------------------------------------------------

@@ -131,6 +131,7 @@ class DaskExecutor:
                 f"cannot reach the Dask scheduler at {address}: {exc}"
             ) from exc
         self._executor = self._client.get_executor(pure=False)
+        self._warm: tuple[Callable[..., Any], tuple[Any, ...]] | None = None
         self._killed_worker: type[BaseException] = distributed.KilledWorker
 
     async def run(
@@ -176,6 +177,29 @@ class DaskExecutor:
         workers = len(nthreads)
         detail = "" if workers else f"the Dask scheduler at {self.address} has no workers"
         return Readiness(workers > 0, self.kind, workers, detail)
+
+    async def warm(
+        self, fn: Callable[..., Any], *args: Any, timeout: float | None = None
+    ) -> list[Any]:
+        """Run ``fn(*args)`` as one task pinned to each worker the scheduler knows."""
+        self._warm = (fn, args)
+        try:
+            workers = await asyncio.to_thread(self._client.nthreads)
+        except (OSError, TimeoutError) as exc:
+            logger.warning("cannot list the Dask workers to warm them: %r", exc)
+            return []
+        futures = [self._pinned(address, fn, *args) for address in workers]
+        if not futures:
+            return []
+        done, pending = await asyncio.wait(futures, timeout=timeout)
+        for future in pending:
+            future.cancel()
+        return [f.exception() or f.result() for f in futures if f in done and not f.cancelled()]
+
+    def _pinned(self, address: str, fn: Callable[..., Any], *args: Any) -> asyncio.Future[Any]:
+        """``fn(*args)`` as a task that only the worker at ``address`` may run."""
+        pinned = self._client.get_executor(pure=False, workers=[address], allow_other_workers=False)
+        return asyncio.wrap_future(pinned.submit(fn, *args))
 
     def progress_channel(self) -> DaskQueueChannel:
         """A queue on the scheduler that tasks put progress into."""

@@ -99,6 +99,17 @@ class Executor(Protocol):
         """Whether a live worker can take a call now."""
         ...
 
+    async def warm(
+        self, fn: Callable[..., Any], *args: Any, timeout: float | None = None
+    ) -> list[Any]:
+        """Run ``fn(*args)`` once on every live worker; what each returned or raised.
+
+        The call is also run on every worker started later (a respawned process, a
+        worker that joined), until the next ``warm``. Waits at most ``timeout`` seconds
+        (the results of workers that have not answered by then are left out).
+        """
+        ...
+
     def progress_channel(self) -> ProgressChannel:
         """A channel workers of this executor can send job progress through."""
         ...

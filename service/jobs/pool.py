@@ -58,12 +58,17 @@ def _worker_processes(executor: ProcessPoolExecutor) -> list[BaseProcess]:
     return list((getattr(executor, "_processes", None) or {}).values())
 
 
+#: A call every new worker process runs first (``fn``, ``args``), or None.
+WarmCall = tuple[Callable[..., Any], tuple[Any, ...]] | None
+
+
 class _Slot:
     """One worker process in a single-process executor of its own."""
 
-    def __init__(self, index: int, context: BaseContext) -> None:
+    def __init__(self, index: int, context: BaseContext, warm_call: Callable[[], WarmCall]) -> None:
         self.index = index
         self._context = context
+        self._warm_call = warm_call
         self.executor = self._spawn()
 
     def _spawn(self) -> ProcessPoolExecutor:
@@ -71,6 +76,9 @@ class _Slot:
             os.environ.setdefault(var, "1")
         executor = ProcessPoolExecutor(max_workers=1, mp_context=self._context)
         executor.submit(os.getpid)  # start the process now, so readiness sees it
+        warm = self._warm_call()
+        if warm is not None:  # queued before any call: a respawned worker starts warm
+            executor.submit(warm[0], *warm[1])
         return executor
 
     def alive(self) -> bool:
@@ -138,7 +146,8 @@ class WorkerPool:
             raise ValueError(f"workers must be at least 1, got {workers}")
         self.workers = workers
         context = multiprocessing.get_context(start_method)
-        self._slots = [_Slot(i, context) for i in range(workers)]
+        self._warm: WarmCall = None
+        self._slots = [_Slot(i, context, lambda: self._warm) for i in range(workers)]
         self._idle: asyncio.Queue[_Slot] = asyncio.Queue()
         for slot in self._slots:
             self._idle.put_nowait(slot)
@@ -207,6 +216,30 @@ class WorkerPool:
         alive = sum(slot.alive() for slot in self._slots)
         detail = "" if alive else f"none of the {self.workers} worker processes is alive"
         return Readiness(alive > 0, self.kind, alive, detail)
+
+    async def warm(
+        self, fn: Callable[..., Any], *args: Any, timeout: float | None = None
+    ) -> list[Any]:
+        """Queue ``fn(*args)`` on every worker (after the call it runs, before the next).
+
+        Returns what each worker returned, or the exception it raised; a respawned
+        worker runs the same call first, until the next ``warm``.
+        """
+        if self._closed:
+            return []
+        self._warm = (fn, args)
+        futures = []
+        for slot in self._slots:
+            try:
+                futures.append(asyncio.wrap_future(slot.executor.submit(fn, *args)))
+            except (BrokenProcessPool, RuntimeError) as exc:  # dead or shut down: respawned later
+                logger.warning("worker %d cannot be warmed now: %s", slot.index, exc)
+        if not futures:
+            return []
+        done, pending = await asyncio.wait(futures, timeout=timeout)
+        for future in pending:
+            future.cancel()
+        return [f.exception() or f.result() for f in futures if f in done and not f.cancelled()]
 
     def progress_channel(self) -> ProgressChannel:
         """A manager queue; its proxy pickles into spawned workers."""

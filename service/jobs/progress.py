@@ -1,6 +1,6 @@
 """Progress of running jobs, sent from workers through a channel of the executor.
 
-Workers put ``(job_id, fraction)`` pairs, throttled to steps of 1 %; a thread in the
+Workers put ``(job_id, fraction)`` pairs, throttled to steps of 1 % and 0.1 s; a thread in the
 API process drains the channel into an in-memory map that ``GET /segmentations/{id}``
 reads. Progress is not written to SQLite while a job runs (it becomes 1 when it ends).
 
@@ -17,6 +17,7 @@ import logging
 import multiprocessing
 import queue
 import threading
+import time
 from multiprocessing.managers import SyncManager
 from typing import Any, Protocol
 
@@ -75,21 +76,35 @@ class ManagerChannel:
 
 
 class ProgressReporter:
-    """A picklable callable a worker calls with a fraction in [0, 1]."""
+    """A picklable callable a worker calls with a fraction in [0, 1].
 
-    def __init__(self, sender: ProgressSender, job_id: str, *, step: float = 0.01) -> None:
+    It sends the first fraction, then at most one every ``interval`` seconds that moved
+    by ``step`` or more, and 1. Each send is a round trip to another process (about
+    0.1 ms when idle, milliseconds on a busy machine), so a short job must not pay one
+    per percent. Progress is best effort: a channel that fails never fails the job.
+    """
+
+    def __init__(
+        self, sender: ProgressSender, job_id: str, *, step: float = 0.01, interval: float = 0.1
+    ) -> None:
         self._channel = sender
         self._job_id = job_id
         self._step = step
+        self._interval = interval
         self._last = -1.0
+        self._sent_at = -float("inf")
 
     def __call__(self, fraction: float) -> None:
         fraction = min(1.0, max(0.0, float(fraction)))
-        if fraction - self._last < self._step and fraction < 1.0:
+        now = time.monotonic()
+        moved = fraction - self._last >= self._step and now - self._sent_at >= self._interval
+        if fraction == self._last or (fraction < 1.0 and self._last >= 0.0 and not moved):
             return
-        self._last = fraction
-        with contextlib.suppress(OSError, EOFError):  # the server is shutting down
+        self._last, self._sent_at = fraction, now
+        try:
             self._channel.put((self._job_id, fraction))
+        except Exception as exc:  # the server is stopping, or the channel was lost
+            logger.debug("progress of %s not sent: %r", self._job_id, exc)
 
 
 class ProgressHub:

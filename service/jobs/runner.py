@@ -14,6 +14,8 @@ data (the recording's bytes and a snapshot of the library's primitives) and retu
 plain results, which only this process writes to SQLite. A job that ends with a
 ``callback_url`` has its callback in the outbox table, sent in the background
 (:mod:`service.jobs.callbacks`).
+With a :class:`~service.jobs.warmup.Warmer`, consumers take their first job once the
+workers are warm, and a job that wrote learned primitives has the workers warmed again.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from service.jobs.callback_hosts import CallbackPolicy
 from service.jobs.callbacks import CallbackOutbox
 from service.jobs.executor import Executor, JobTimeoutError, WorkerCrashedError
 from service.jobs.progress import ProgressHub
+from service.jobs.warmup import Warmer
 from service.problems import make_problem
 from service.store import NotFoundError, Store
 
@@ -66,7 +69,9 @@ class JobRunner:
         callback_secret: str = "",
         callback_hosts: tuple[str, ...] = (),
         job_timeout: float | None = None,
+        warmer: Warmer | None = None,
     ) -> None:
+        self._warmer = warmer
         self._job_timeout = job_timeout
         self._max_bytes = max_bytes
         self.callbacks = CallbackOutbox(store, callback_secret, CallbackPolicy(callback_hosts))
@@ -118,6 +123,8 @@ class JobRunner:
         await self.callbacks.stop()
 
     async def _consume(self) -> None:
+        if self._warmer is not None:  # the first jobs run on warm workers
+            await self._warmer.wait_warm()
         while True:
             job_id = await self._queue.get()
             try:
@@ -192,6 +199,8 @@ class JobRunner:
             outcome = {"ok": False, "problem": problem}
         if outcome["ok"]:
             await asyncio.to_thread(store.jobs.succeed, job_id, outcome)
+            if outcome.get("learned") and self._warmer is not None:
+                self._warmer.poke()  # the library changed: warm the workers for it
         else:
             await asyncio.to_thread(store.jobs.fail, job_id, outcome["problem"])
         self._progress.forget(job_id)

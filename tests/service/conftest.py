@@ -163,6 +163,19 @@ async def wait_for_job(client: httpx.AsyncClient, url: str, timeout: float = 90.
     raise TimeoutError(f"{url} did not finish in {timeout} s")
 
 
+async def wait_ready(client: httpx.AsyncClient, timeout: float = 60.0) -> httpx.Response:
+    """Poll ``/ready`` until it answers 200 (the workers are warm); its last answer."""
+    import asyncio
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        response = await client.get("/ready")
+        if response.status_code == 200 or time.monotonic() > deadline:
+            return response
+        await asyncio.sleep(0.1)
+
+
 @pytest.fixture
 def helpers() -> Any:
     """Async helpers shared by the API tests."""
@@ -171,6 +184,7 @@ def helpers() -> Any:
         running_app = RunningApp
         import_trained_drawing_library = staticmethod(import_trained_drawing_library)
         wait_for_job = staticmethod(wait_for_job)
+        wait_ready = staticmethod(wait_ready)
 
     return Helpers
 

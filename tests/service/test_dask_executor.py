@@ -133,7 +133,7 @@ async def test_app_on_dask_segments_and_is_ready(
     """The whole service with DMPSEG_EXECUTOR set to the cluster: /ready names Dask and
     its two workers; an upload is inspected and a job segmented on the cluster."""
     async with helpers.running_app(make_settings(executor=scheduler, workers=2)) as client:
-        ready = await client.get("/ready")
+        ready = await helpers.wait_ready(client)
         assert ready.status_code == 200, ready.text
         assert ready.json() | {"version": "-"} == {
             "status": "ready",
@@ -141,6 +141,7 @@ async def test_app_on_dask_segments_and_is_ready(
             "database": "ok",
             "executor": "dask",
             "workers": 2,
+            "warm": True,
         }
         ids = await helpers.import_trained_drawing_library(client)
         response = await client.post(

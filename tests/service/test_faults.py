@@ -10,6 +10,7 @@ import pydantic
 import pytest
 
 from service.settings import Settings
+from tests.service.conftest import build_sequence_csv
 
 pytestmark = pytest.mark.anyio
 
@@ -20,12 +21,38 @@ async def test_ready_reports_the_database_and_live_workers(
     """/ready answers 200 with the local executor and its live workers, without a key
     when keys are set (like /health), while other paths need one."""
     async with helpers.running_app(make_settings(workers=2, api_keys="k1")) as client:
-        response = await client.get("/ready")
+        response = await helpers.wait_ready(client)
         assert response.status_code == 200, response.text
         body = response.json()
         assert (body["status"], body["database"], body["executor"]) == ("ready", "ok", "local")
-        assert body["workers"] == 2
+        assert (body["workers"], body["warm"]) == (2, True)
         assert (await client.get("/libraries")).status_code == 401
+
+
+async def test_ready_is_503_until_the_workers_are_warm_then_200(
+    make_settings: Callable[..., Settings], helpers: Any
+) -> None:
+    """Right after start /ready is a 503 problem with warm false naming the warm-up (the
+    workers are loading the kernels); once it has ended it is 200 with warm true."""
+    running = helpers.running_app(make_settings(workers=2))
+    async with running as client:
+        first = await client.get("/ready")
+        assert first.status_code == 503, first.text
+        assert first.json()["warm"] is False and "warming up" in first.json()["detail"]
+        assert (await client.get("/health")).status_code == 200
+        ready = await helpers.wait_ready(client)
+        assert ready.status_code == 200 and ready.json()["warm"] is True
+        assert running.app.state.warmer.first_warm_up_s > 0
+
+
+async def test_without_warm_up_ready_is_200_at_once(
+    make_settings: Callable[..., Settings], helpers: Any
+) -> None:
+    """DMPSEG_WARM_UP=false: nothing is warmed and /ready is 200 right after start."""
+    async with helpers.running_app(make_settings(warm_up=False)) as client:
+        response = await client.get("/ready")
+        assert response.status_code == 200, response.text
+        assert response.json()["warm"] is True
 
 
 async def test_ready_is_503_naming_a_closed_database(
@@ -66,10 +93,13 @@ async def test_job_past_the_time_limit_fails_with_job_timeout_and_the_pool_goes_
     """A segmentation longer than DMPSEG_JOB_TIMEOUT fails with a 504 job-timeout problem;
     the service stays ready and the next piece of work (an upload inspected on the pool)
     succeeds."""
+    long_recording = build_sequence_csv(("line", "squiggle-h") * 12)  # seconds, even warm
     async with helpers.running_app(make_settings(job_timeout=0.2)) as client:
         await helpers.import_trained_drawing_library(client)
         response = await client.post(
-            "/segmentations", data={"library": "draw"}, files={"file": ("seq.csv", drawing_csv)}
+            "/segmentations",
+            data={"library": "draw"},
+            files={"file": ("seq.csv", long_recording)},
         )
         job = await helpers.wait_for_job(client, response.headers["location"])
         assert job["status"] == "failed"

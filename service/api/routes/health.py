@@ -1,9 +1,10 @@
 """``GET /health`` (liveness) and ``GET /ready`` (readiness), open without an API key.
 
 ``/health`` answers as long as the process serves HTTP. ``/ready`` also checks that the
-database answers ``SELECT 1`` and that the executor has a live worker (a running local
-worker process, or a Dask scheduler that knows at least one worker); otherwise it
-answers 503 with a ``not-ready`` problem naming what is not ready.
+database answers ``SELECT 1``, that the executor has a live worker (a running local
+worker process, or a Dask scheduler that knows at least one worker) and that the first
+warm-up of the workers has ended (``"warm"``, see :mod:`service.jobs.warmup`); otherwise
+it answers 503 with a ``not-ready`` problem naming what is not ready.
 """
 
 from __future__ import annotations
@@ -47,11 +48,18 @@ async def ready(request: Request) -> Ready:
     """The database answers and the executor has at least one live worker."""
     store: Store = request.app.state.store
     executor: Executor = request.app.state.pool
+    warmer = getattr(request.app.state, "warmer", None)
+    warm = warmer is None or warmer.warm
     database = await _database_problem(store)
     readiness = await executor.ready()
     failures = [database] if database else []
     if not readiness.ready:
         failures.append(f"executor ({readiness.kind}): {readiness.detail}")
+    if not warm:
+        failures.append(
+            "warming up: the workers are loading the kernels and building the tables of "
+            "the libraries in use"
+        )
     if failures:
         raise ApiProblem(
             "; ".join(failures),
@@ -61,5 +69,6 @@ async def ready(request: Request) -> Ready:
             database="ok" if not database else "failed",
             executor=readiness.kind,
             workers=readiness.workers,
+            warm=warm,
         )
-    return Ready(version=VERSION, executor=readiness.kind, workers=readiness.workers)
+    return Ready(version=VERSION, executor=readiness.kind, workers=readiness.workers, warm=warm)

@@ -1,0 +1,166 @@
+"""Warm workers: the real pool warmed for the libraries in use at start, after a library
+changed and after a respawn; what is in use; progress sends throttled in time."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import time
+from collections.abc import AsyncIterator, Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from engine.primitives.primitive import Primitive
+from service.jobs.pool import WorkerPool
+from service.jobs.progress import ProgressReporter
+from service.jobs.warmup import Target, Warmer, targets_in_use
+from service.store import Store
+
+pytestmark = pytest.mark.anyio
+
+
+def memo_counts(pause: float = 0.0) -> tuple[int, int]:
+    """Worker task: this worker's pid and how many primitives' tables its engine holds."""
+    from engine.matching import matcher
+
+    time.sleep(pause)
+    return os.getpid(), len(matcher._entries)
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> Store:
+    s = Store(tmp_path / "db.sqlite3")
+    yield s
+    s.close()
+
+
+def _library(store: Store, name: str, make_primitive: Callable[..., Primitive], n: int) -> None:
+    store.libraries.create(name, 2)
+    for i in range(n):
+        store.primitives.add(name, f"p{i}", "demonstrations", make_primitive(2, seed=i).to_dict())
+
+
+@pytest.fixture
+async def warm_pool(store: Store) -> AsyncIterator[Callable[[int], Any]]:
+    """``await start(workers)``: a real pool and a warmer on ``store``, both stopped after."""
+    running: list[tuple[WorkerPool, Warmer]] = []
+
+    async def start(workers: int) -> tuple[WorkerPool, Warmer]:
+        pool = WorkerPool(workers)
+        warmer = Warmer(store, pool, interval=0.2)
+        running.append((pool, warmer))
+        warmer.start()
+        await asyncio.wait_for(warmer.wait_warm(), 120)
+        return pool, warmer
+
+    yield start
+    for pool, warmer in running:
+        await warmer.stop()
+        pool.shutdown()
+
+
+async def _entries_reach(pool: WorkerPool, count: int, timeout: float = 30.0) -> int:
+    deadline = time.monotonic() + timeout
+    while True:
+        _, entries = await pool.run(memo_counts)
+        if entries >= count or time.monotonic() > deadline:
+            return entries
+        await asyncio.sleep(0.1)
+
+
+async def test_every_worker_holds_the_library_tables_after_the_first_warm_up(
+    store: Store, make_primitive: Callable[..., Primitive], warm_pool: Any
+) -> None:
+    """Both workers of the pool built the tables of the library's three primitives
+    before any job ran."""
+    _library(store, "draw", make_primitive, 3)
+    pool, warmer = await warm_pool(2)
+    assert warmer.warm
+    counts = await asyncio.gather(pool.run(memo_counts, 0.5), pool.run(memo_counts, 0.5))
+    assert len({pid for pid, _ in counts}) == 2
+    assert [entries for _, entries in counts] == [3, 3]
+
+
+async def test_a_primitive_added_while_running_is_warmed_without_a_job(
+    store: Store, make_primitive: Callable[..., Primitive], warm_pool: Any
+) -> None:
+    """A library version bump makes the warmer build the new primitive's tables too."""
+    _library(store, "draw", make_primitive, 2)
+    pool, _ = await warm_pool(1)
+    assert (await pool.run(memo_counts))[1] == 2
+    store.primitives.add("draw", "late", "learned", make_primitive(2, seed=9).to_dict())
+    assert await _entries_reach(pool, 3) == 3
+
+
+async def test_a_respawned_worker_starts_warm(
+    store: Store, make_primitive: Callable[..., Primitive], warm_pool: Any
+) -> None:
+    """A worker killed while idle is respawned by readiness and runs the warm-up first."""
+    _library(store, "draw", make_primitive, 2)
+    pool, _ = await warm_pool(1)
+    first_pid, _ = await pool.run(memo_counts)
+    os.kill(first_pid, signal.SIGKILL)
+    deadline = time.monotonic() + 10
+    while (await pool.ready()).workers != 1 or pool._slots[0].alive() is False:
+        assert time.monotonic() < deadline
+        await asyncio.sleep(0.05)
+    pid, entries = await pool.run(memo_counts)
+    assert pid != first_pid and entries == 2
+
+
+def _succeeded_job(store: Store, library: str, rate: float, segment: dict[str, Any]) -> None:
+    recording = store.recordings.add(f"{library}{rate}{segment}".encode(), "csv", {})
+    job = store.jobs.create(library, recording.id, {"reader": {}, "segment": segment})
+    store.jobs.start(job.id)
+    outcome = {"segments": [], "learned": [], "n_samples": 10, "sample_rate": rate}
+    store.jobs.succeed(job.id, outcome)
+
+
+def test_recent_job_grids_come_first_then_libraries_without_jobs(
+    store: Store, make_primitive: Callable[..., Primitive]
+) -> None:
+    """Targets: the grid of each recent DMP job's library (newest first, once), then the
+    other libraries at their primitives' rate; DTW jobs and empty libraries say nothing."""
+    for name in ("a", "b", "c"):
+        _library(store, name, make_primitive, 1)
+    store.libraries.create("empty", 2)
+    _succeeded_job(store, "b", 50.0, {"method": "dmp", "search": "greedy", "learn": False})
+    _succeeded_job(store, "c", 25.0, {"method": "dtw"})
+    found = targets_in_use(store, limit=5)
+    assert found[0] == Target("b", 2, 1 / 50.0, (("method", "dmp"), ("search", "greedy")))
+    assert {t.library for t in found[1:]} == {"a", "c"}
+    assert all(t.dt == 0.02 and t.options == () for t in found[1:])
+    assert len(targets_in_use(store)) == 2
+
+
+class Collected:
+    """A progress sender that keeps what it was sent."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, float]] = []
+
+    def put(self, item: tuple[str, float]) -> None:
+        self.items.append(item)
+
+
+def test_progress_of_a_short_job_is_sent_twice_not_per_percent() -> None:
+    """A hundred steps within 0.1 s send the first fraction and the end only."""
+    sender = Collected()
+    reporter = ProgressReporter(sender, "job")
+    for i in range(101):
+        reporter(i / 100)
+    assert sender.items == [("job", 0.0), ("job", 1.0)]
+
+
+def test_progress_of_a_long_job_is_sent_at_most_every_interval() -> None:
+    """Steps 0.03 s apart with a 0.05 s interval: every other step goes out."""
+    sender = Collected()
+    reporter = ProgressReporter(sender, "job", interval=0.05)
+    for i in range(6):
+        reporter(i / 10)
+        time.sleep(0.03)
+    sent = [fraction for _, fraction in sender.items]
+    assert sent[0] == 0.0 and 2 <= len(sent) <= 4 and sent == sorted(sent)
