@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 from service.jobs import tasks
+from service.jobs.learned import learned_matcher
 from service.jobs.options import segment_window
 from service.settings import Settings
 from service.store import Store
@@ -95,7 +96,7 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
         if not outcome["ok"]:
             store.jobs.fail(job.id, outcome["problem"])
             return _fail(outcome["problem"])
-        done = store.jobs.succeed(job.id, outcome)
+        done = store.jobs.succeed(job.id, outcome, match=learned_matcher(options["segment"]))
     finally:
         store.close()
     if getattr(args, "plot", None):

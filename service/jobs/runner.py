@@ -2,8 +2,10 @@
 
 Job ids wait in an :class:`asyncio.Queue`; each consumer marks a job running (recording
 the library version it uses), sends plain data to a worker, and writes the outcome, with
-any learned primitives, in one transaction. Jobs found queued or running at start-up
-(the server stopped before they ended) are queued again. A job running past the time
+any learned primitives, in one transaction (a learned primitive that is the same movement
+as one added to the library while the job ran is reused, :mod:`service.jobs.learned`).
+Jobs found queued or running at start-up (the server stopped before they ended) are
+queued again. A job running past the time
 limit is stopped and fails with ``job-timeout``. Each start of a job is an attempt,
 counted in SQLite: a job whose worker dies is queued again (behind the jobs already
 waiting) until :data:`MAX_ATTEMPTS` attempts ended that way, then it fails with
@@ -28,6 +30,7 @@ from service.jobs import tasks
 from service.jobs.callback_hosts import CallbackPolicy
 from service.jobs.callbacks import CallbackOutbox
 from service.jobs.executor import Executor, JobTimeoutError, WorkerCrashedError
+from service.jobs.learned import learned_matcher
 from service.jobs.progress import ProgressHub
 from service.jobs.warmup import Warmer
 from service.problems import make_problem
@@ -198,7 +201,8 @@ class JobRunner:
             )
             outcome = {"ok": False, "problem": problem}
         if outcome["ok"]:
-            await asyncio.to_thread(store.jobs.succeed, job_id, outcome)
+            match = learned_matcher(options)
+            await asyncio.to_thread(store.jobs.succeed, job_id, outcome, match=match)
             if outcome.get("learned") and self._warmer is not None:
                 self._warmer.poke()  # the library changed: warm the workers for it
         else:

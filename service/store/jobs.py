@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import uuid
+from collections.abc import Callable
 from typing import Any
 
 from service.store.database import Database, utc_now
@@ -18,6 +19,18 @@ _PRIMITIVES_OF = """
     FROM primitives p JOIN libraries l ON l.id = p.library_id
     WHERE p.library_id = ? ORDER BY p.id
 """
+_ADDED_SINCE = """
+    SELECT p.*, l.name AS library, l.dof AS dof
+    FROM primitives p JOIN libraries l ON l.id = p.library_id
+    WHERE p.library_id = ? AND p.created_at >= ? ORDER BY p.id
+"""
+
+
+#: ``match(learned, added)``: for learned items ``{"key", "parameters"}`` of a job and the
+#: primitives added to its library while it ran, the added primitive (by position) that
+#: each learned key is the same movement as; keys left out are new. It runs inside the
+#: job's write transaction (:meth:`JobRepository.succeed`).
+LearnedMatcher = Callable[[list[dict[str, Any]], list[PrimitiveRecord]], dict[str, int]]
 
 
 class IdempotencyConflictError(ConflictError):
@@ -190,7 +203,9 @@ class JobRepository:
             rows = conn.execute(_PRIMITIVES_OF, (library["id"],)).fetchall()
         return self.get(job_id), [PrimitiveRecord.from_row(r) for r in rows]
 
-    def succeed(self, job_id: str, outcome: dict[str, Any]) -> JobRecord:
+    def succeed(
+        self, job_id: str, outcome: dict[str, Any], *, match: LearnedMatcher | None = None
+    ) -> JobRecord:
         """Finish a job in one transaction: write learned primitives, bump the version, store
         the result with segments referring to primitive ids.
 
@@ -198,26 +213,59 @@ class JobRepository:
         with engine ``primitive_key`` values (a library primitive's key is its id),
         ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
         ``warnings``.
+
+        When the library changed while the job ran (its version is past the job's) and
+        ``match`` is given, the learned primitives are first matched against the
+        primitives added since the job started: a learned one that ``match`` pairs with
+        an added one is not inserted, and its segments name that primitive instead (with
+        ``learned`` false). Matching in this transaction means two jobs that finish side
+        by side cannot both add the same movement.
         """
         with self._db.transaction() as conn:
-            job = conn.execute("SELECT library_id FROM jobs WHERE id = ?", (job_id,)).fetchone()
+            job = conn.execute(
+                "SELECT j.library_id, j.library_version, j.started_at, l.version"
+                " FROM jobs j LEFT JOIN libraries l ON l.id = j.library_id WHERE j.id = ?",
+                (job_id,),
+            ).fetchone()
             if job is None:
                 raise NotFoundError(f"no segmentation with id {job_id!r}")
             library_id = job["library_id"]
+            learned = list(outcome.get("learned", []))
+            reused = self._matched(conn, job, learned, match)
             learned_ids: dict[str, tuple[int, str]] = {}
-            for item in outcome.get("learned", []):
+            for item in learned:
+                if item["key"] in reused:
+                    continue
                 name = next_learned_name(conn, library_id)
                 new_id = insert_primitive(conn, library_id, name, "learned", item["parameters"])
                 learned_ids[item["key"]] = (new_id, name)
             if learned_ids:
                 bump_version(conn, library_id)
-            result = _result_document(outcome, learned_ids)
+            result = _result_document(outcome, learned_ids, reused)
             conn.execute(
                 "UPDATE jobs SET status = 'succeeded', progress = 1, finished_at = ?, result = ?,"
                 " error = NULL WHERE id = ?",
                 (utc_now(), json.dumps(result), job_id),
             )
         return self.get(job_id)
+
+    @staticmethod
+    def _matched(
+        conn: sqlite3.Connection,
+        job: sqlite3.Row,
+        learned: list[dict[str, Any]],
+        match: LearnedMatcher | None,
+    ) -> dict[str, tuple[int, str]]:
+        """Learned keys that are primitives added while the job ran: ``key -> (id, name)``."""
+        if match is None or not learned or job["library_version"] is None:
+            return {}
+        if job["version"] is None or job["version"] <= job["library_version"]:
+            return {}
+        rows = conn.execute(_ADDED_SINCE, (job["library_id"], job["started_at"])).fetchall()
+        added = [PrimitiveRecord.from_row(r) for r in rows]
+        if not added:
+            return {}
+        return {key: (added[i].id, added[i].name) for key, i in match(learned, added).items()}
 
     def fail(self, job_id: str, problem: dict[str, Any]) -> JobRecord:
         """Finish a job with a problem document as its error."""
@@ -230,14 +278,21 @@ class JobRepository:
 
 
 def _result_document(
-    outcome: dict[str, Any], learned_ids: dict[str, tuple[int, str]]
+    outcome: dict[str, Any],
+    learned_ids: dict[str, tuple[int, str]],
+    reused: dict[str, tuple[int, str]] | None = None,
 ) -> dict[str, Any]:
-    """The stored result: engine keys replaced by primitive ids and names."""
+    """The stored result: engine keys replaced by primitive ids and names (a learned key
+    matched to a primitive added meanwhile names that one, not learned by this job)."""
+    reused = reused or {}
     segments = []
     for seg in outcome["segments"]:
         key = str(seg["primitive_key"])
+        learned = bool(seg["learned"])
         if key in learned_ids:
             primitive_id, name = learned_ids[key]
+        elif key in reused:
+            (primitive_id, name), learned = reused[key], False
         else:
             primitive_id, name = (int(key) if key.isdigit() else None), seg["primitive_name"]
         segments.append(
@@ -248,7 +303,7 @@ def _result_document(
                 "t_end": float(seg["t_end"]),
                 "primitive_id": primitive_id,
                 "primitive_name": name,
-                "learned": bool(seg["learned"]),
+                "learned": learned,
                 "score": seg["score"],
                 "tau": seg["tau"],
                 "goal": list(seg["goal"]),
