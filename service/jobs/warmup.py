@@ -15,6 +15,8 @@ false`` until then); afterwards it checks the library versions every
 and warms every worker again when a library in use changed. The executor also runs the
 last warm-up on every worker it starts later (a respawned local worker, a Dask worker
 that joined). Tables live in each worker's memory only: nothing is written to disk.
+After the first warm-up the API process loads the kernels too (in a thread), for
+:mod:`service.jobs.learned`.
 
 *In use* means the grids of the last :data:`RECENT_JOBS` succeeded DMP jobs (library,
 sample rate, search, duration window), most recent first, then the libraries without
@@ -89,6 +91,18 @@ def warm_worker(targets: list[dict[str, Any]]) -> Outcome:
         return {"pid": os.getpid(), "kernels_s": kernels_s, "prepared": prepared}
 
     return _guarded(work)
+
+
+def load_kernels_here() -> float:
+    """Load (or compile) the engine's kernels in this process; the seconds it took.
+
+    The API process runs the engine only to match a job's learned primitives against
+    those added while it ran (:mod:`service.jobs.learned`), inside the job's write
+    transaction; loaded ahead, that costs no kernel load while the database waits.
+    """
+    import engine
+
+    return engine.warm_up()
 
 
 class Target(NamedTuple):
@@ -217,6 +231,10 @@ class Warmer:
         finally:
             self.first_warm_up_s = time.monotonic() - started
             self._warm.set()
+        try:  # this process matches learned primitives inside a write transaction
+            await asyncio.to_thread(load_kernels_here)
+        except Exception:
+            logger.exception("loading the engine's kernels in the API process failed")
         while True:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._poke.wait(), self._interval)
