@@ -18,6 +18,8 @@ Errors every executor raises instead of its own::
     ExecutorError (RuntimeError)
     ├── WorkerCrashedError       the worker running a call died, on the retry too
     ├── JobTimeoutError          a call ran past its time limit and was stopped
+    ├── ExecutorLostError        the executor lost a call it had not finished (the Dask
+    │                            scheduler went away): run it again once it is back
     └── ExecutorUnavailableError the executor cannot be built (extra missing, no scheduler)
 """
 
@@ -55,6 +57,12 @@ class JobTimeoutError(ExecutorError):
         self.timeout = timeout
 
 
+class ExecutorLostError(ExecutorError):
+    """The executor lost a call before it finished, through no fault of the call (the
+    connection to the Dask scheduler broke, or there is none now). Nothing of the call's
+    result was kept; it can run again once :meth:`Executor.ready` says ready."""
+
+
 class ExecutorUnavailableError(ExecutorError):
     """The executor named by the settings cannot be used (extra not installed, unreachable)."""
 
@@ -90,8 +98,9 @@ class Executor(Protocol):
         """The result of ``fn(*args)``.
 
         Raises :class:`WorkerCrashedError` when the worker dies on the ``retries``
-        retries too (the local pool; Dask's scheduler has its own count) and
-        :class:`JobTimeoutError` after ``timeout`` seconds (``None``: no limit).
+        retries too (the local pool; Dask's scheduler has its own count),
+        :class:`JobTimeoutError` after ``timeout`` seconds (``None``: no limit) and
+        :class:`ExecutorLostError` when the executor lost the call (run it again later).
         """
         ...
 
@@ -115,5 +124,6 @@ class Executor(Protocol):
         ...
 
     def shutdown(self) -> None:
-        """Stop: cancel queued calls and end running ones."""
+        """Stop: cancel queued calls and end running ones, in bounded time (seconds, even
+        when a remote scheduler is gone)."""
         ...

@@ -49,6 +49,10 @@ class ProgressChannel(Protocol):
         """The next pair, blocking."""
         ...
 
+    def interrupt(self) -> None:
+        """Make a blocked :meth:`get` return the stop pair ``("", -1.0)`` soon."""
+        ...
+
     def close(self) -> None:
         """Release the channel's resources."""
         ...
@@ -69,6 +73,11 @@ class ManagerChannel:
     def get(self) -> tuple[str, float]:
         """The next pair."""
         return self._queue.get()
+
+    def interrupt(self) -> None:
+        """Put the stop pair into the queue."""
+        with contextlib.suppress(OSError, EOFError):
+            self._queue.put(_STOP)
 
     def close(self) -> None:
         """Stop the manager process."""
@@ -156,8 +165,7 @@ class ProgressHub:
     def stop(self) -> None:
         """Stop the thread and close the channel."""
         if self._channel is not None:
-            with contextlib.suppress(OSError, EOFError):
-                self._channel.sender.put(_STOP)
+            self._channel.interrupt()
         if self._thread is not None:
             self._thread.join(timeout=5)
         if self._channel is not None:

@@ -6,7 +6,9 @@ any learned primitives, in one transaction (a learned primitive that is the same
 as one added to the library while the job ran is reused, :mod:`service.jobs.learned`).
 Jobs found queued or running at start-up (the server stopped before they ended) are
 queued again. A job running past the time
-limit is stopped and fails with ``job-timeout``. Each start of a job is an attempt,
+limit is stopped and fails with ``job-timeout``. A job the executor lost (the Dask
+scheduler went away) is queued again, without counting the attempt, and runs once the
+executor is ready again. Each start of a job is an attempt,
 counted in SQLite: a job whose worker dies is queued again (behind the jobs already
 waiting) until :data:`MAX_ATTEMPTS` attempts ended that way, then it fails with
 ``worker-crashed``; a job found running at start-up (the server was killed while it
@@ -29,7 +31,12 @@ import logging
 from service.jobs import tasks
 from service.jobs.callback_hosts import CallbackPolicy
 from service.jobs.callbacks import CallbackOutbox
-from service.jobs.executor import Executor, JobTimeoutError, WorkerCrashedError
+from service.jobs.executor import (
+    Executor,
+    ExecutorLostError,
+    JobTimeoutError,
+    WorkerCrashedError,
+)
 from service.jobs.learned import learned_matcher
 from service.jobs.progress import ProgressHub
 from service.jobs.warmup import Warmer
@@ -56,6 +63,10 @@ def _attempts_problem(attempts: int, cause: str = "") -> dict:
         f"{detail}: {cause}" if cause else detail,
         attempts=attempts,
     )
+
+
+#: Seconds between two readiness checks while the executor is lost.
+LOST_POLL_S = 0.5
 
 
 class JobRunner:
@@ -130,8 +141,11 @@ class JobRunner:
             await self._warmer.wait_warm()
         while True:
             job_id = await self._queue.get()
+            lost: ExecutorLostError | None = None
             try:
                 await self._run(job_id)
+            except ExecutorLostError as exc:
+                lost = exc
             except asyncio.CancelledError:
                 raise
             except Exception:  # keep the consumer alive whatever one job does
@@ -145,7 +159,19 @@ class JobRunner:
                 )
             finally:
                 self._queue.task_done()
+            if lost is not None:
+                await self._requeue_when_back(job_id, lost)
+                continue
             await self._notify(job_id)
+
+    async def _requeue_when_back(self, job_id: str, exc: ExecutorLostError) -> None:
+        """Queue a job the executor lost again, once the executor is ready again."""
+        logger.warning("job %s: %s; queued again", job_id, exc)
+        self._progress.forget(job_id)
+        await asyncio.to_thread(self._store.jobs.release, job_id)  # not counted
+        while not (await self._pool.ready()).ready:  # stopping here leaves it queued
+            await asyncio.sleep(LOST_POLL_S)
+        self._queue.put_nowait(job_id)
 
     async def _notify(self, job_id: str) -> None:
         """A job ended: its callback, if any, is in the outbox; send it now."""
