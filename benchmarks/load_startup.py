@@ -11,7 +11,8 @@ DTW baseline through the service, for comparison).
 Each job is measured by its **job time**, from the server's timestamps: samples per
 second = recording samples / (``finished_at`` - ``started_at``). Per pass it reports the
 median and the slowest job's rate, the median job time, the median time a job waited in
-the queue, and the wall time from the first submission to the last end. With
+the queue, the wall time from the first submission to the last end, and the slowest
+``POST /segmentations`` (the upload is inspected on a worker before the 202). With
 ``--cold-cache`` the server gets an empty ``NUMBA_CACHE_DIR``, as on a machine where the
 kernels were never compiled (a fresh clone without ``./scripts/setup``).
 """
@@ -65,7 +66,9 @@ def pass_summary(jobs: list[dict[str, Any]], wall_s: float) -> dict[str, Any]:
         waits.append(_seconds(job["started_at"]) - _seconds(job["created_at"]))
         rates.append(job["result"]["n_samples"] / max(run, 1e-6))
     samples = sum(j["result"]["n_samples"] for j in ok)
+    submits = [j["submit_s"] for j in jobs if "submit_s" in j]
     return {
+        "slowest_submit_s": max(submits) if submits else 0.0,
         "jobs": len(jobs),
         "succeeded": len(ok),
         "median_samples_per_s": statistics.median(rates) if rates else 0.0,
@@ -84,14 +87,16 @@ async def _one(
     """Submit one recording and poll its job until it has ended."""
     files = {"file": (name, data, "text/csv")}
     form = {"library": LIBRARY, "learn": "false", "method": method}
+    sent = time.monotonic()
     response = await http.post("/segmentations", files=files, data=form)
+    submit_s = time.monotonic() - sent
     if response.status_code != 202:
         raise RuntimeError(f"submit {name}: HTTP {response.status_code} {response.text[:200]}")
     url = f"/segmentations/{response.json()['id']}"
     while time.monotonic() < by:
         job = (await http.get(url)).json()
         if job["status"] in ("succeeded", "failed"):
-            return job
+            return {**job, "submit_s": submit_s}
         await asyncio.sleep(POLL_INTERVAL_S)
     raise RuntimeError(f"{name}: the job did not end within {PASS_TIMEOUT_S:.0f} s")
 
@@ -150,7 +155,8 @@ def print_startup(report: dict[str, Any]) -> None:
             f"{p['median_samples_per_s']:8.0f} samples/s "
             f"(slowest {p['slowest_samples_per_s']:7.0f})  job median "
             f"{1000 * p['median_job_s']:6.1f} ms (max {1000 * p['slowest_job_s']:6.1f})  queued "
-            f"median {p['median_queued_s']:5.2f} s  wall {p['wall_s']:5.2f} s"
+            f"median {p['median_queued_s']:5.2f} s  wall {p['wall_s']:5.2f} s  "
+            f"slowest submit {1000 * p['slowest_submit_s']:6.0f} ms"
         )
 
 
