@@ -7,6 +7,7 @@ declared and its body valid against the declared schema.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -55,6 +56,9 @@ def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[schemathesi
         document = {"name": "line", "parameters": build_primitive(2).to_dict()}
         response = client.post(f"/libraries/{LIBRARY}/primitives", json=document)
         assert response.status_code == 201, response.text
+        deadline = time.monotonic() + 60  # /ready is a declared 503 until the worker is warm
+        while client.get("/ready").status_code != 200 and time.monotonic() < deadline:
+            time.sleep(0.1)
     yield schema
     asgi.shutdown_lifespans()
 

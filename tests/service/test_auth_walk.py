@@ -60,6 +60,7 @@ async def secured(
 ) -> AsyncIterator[tuple[Any, httpx.AsyncClient]]:
     running = helpers.running_app(make_settings(api_keys=[KEY], open_page=open_page))
     async with running as client:
+        await helpers.wait_ready(client)  # /ready is 503 until the workers are warm
         yield running.app, client
 
 
