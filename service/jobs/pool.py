@@ -12,6 +12,10 @@ spawned at once) and its call retried once; a second death raises
 A call given a ``timeout`` that runs past it has its worker killed (a running call
 cannot be cancelled otherwise), the slot rebuilt, and :class:`JobTimeoutError` raised.
 
+:meth:`WorkerPool.warm` queues a call on every worker (behind the call it runs, before
+the next) and on every worker spawned later, until the next ``warm``; a warm-up that
+ends its worker is dropped, so a respawned worker does not die of it again.
+
 Ready (``GET /ready``) means at least one slot has a live worker process. Workers are
 spawned when the pool is built and again right after a slot is rebuilt, so a live
 process is there before the first call; a worker that dies while idle is replaced when
@@ -65,10 +69,17 @@ WarmCall = tuple[Callable[..., Any], tuple[Any, ...]] | None
 class _Slot:
     """One worker process in a single-process executor of its own."""
 
-    def __init__(self, index: int, context: BaseContext, warm_call: Callable[[], WarmCall]) -> None:
+    def __init__(
+        self,
+        index: int,
+        context: BaseContext,
+        warm_call: Callable[[], WarmCall],
+        warm_done: Callable[[Future[Any]], None],
+    ) -> None:
         self.index = index
         self._context = context
         self._warm_call = warm_call
+        self._warm_done = warm_done
         self.executor = self._spawn()
 
     def _spawn(self) -> ProcessPoolExecutor:
@@ -78,7 +89,7 @@ class _Slot:
         executor.submit(os.getpid)  # start the process now, so readiness sees it
         warm = self._warm_call()
         if warm is not None:  # queued before any call: a respawned worker starts warm
-            executor.submit(warm[0], *warm[1])
+            executor.submit(warm[0], *warm[1]).add_done_callback(self._warm_done)
         return executor
 
     def alive(self) -> bool:
@@ -147,7 +158,9 @@ class WorkerPool:
         self.workers = workers
         context = multiprocessing.get_context(start_method)
         self._warm: WarmCall = None
-        self._slots = [_Slot(i, context, lambda: self._warm) for i in range(workers)]
+        self._slots = [
+            _Slot(i, context, lambda: self._warm, self._warm_done) for i in range(workers)
+        ]
         self._idle: asyncio.Queue[_Slot] = asyncio.Queue()
         for slot in self._slots:
             self._idle.put_nowait(slot)
@@ -231,7 +244,9 @@ class WorkerPool:
         futures = []
         for slot in self._slots:
             try:
-                futures.append(asyncio.wrap_future(slot.executor.submit(fn, *args)))
+                submitted = slot.executor.submit(fn, *args)
+                submitted.add_done_callback(self._warm_done)
+                futures.append(asyncio.wrap_future(submitted))
             except (BrokenProcessPool, RuntimeError) as exc:  # dead or shut down: respawned later
                 logger.warning("worker %d cannot be warmed now: %s", slot.index, exc)
         if not futures:
@@ -240,6 +255,13 @@ class WorkerPool:
         for future in pending:
             future.cancel()
         return [f.exception() or f.result() for f in futures if f in done and not f.cancelled()]
+
+    def _warm_done(self, future: Future[Any]) -> None:
+        """A warm-up that ended its worker is not run on respawned workers again (it would
+        end them too) until the next :meth:`warm`."""
+        if not future.cancelled() and isinstance(future.exception(), BrokenProcessPool):
+            logger.warning("a worker died during its warm-up; respawned workers start cold")
+            self._warm = None
 
     def progress_channel(self) -> ProgressChannel:
         """A manager queue; its proxy pickles into spawned workers."""

@@ -122,11 +122,8 @@ def targets_in_use(store: Store, limit: int = MAX_TARGETS) -> list[Target]:
     """The (library, grid) pairs to keep warm, most important first (see the module)."""
     libraries = {lib.name: lib for lib in store.libraries.list() if lib.n_primitives}
     found: list[Target] = []
-    jobs, _ = store.jobs.list(limit=RECENT_JOBS, status="succeeded")
-    for job in jobs:
-        segment = job.options.get("segment", {})
-        rate = (job.result or {}).get("sample_rate")
-        library = libraries.get(job.library)
+    for name, segment, rate in store.jobs.recent_grids(RECENT_JOBS):
+        library = libraries.get(name)
         if library is None or segment.get("method", "dmp") != "dmp" or not rate:
             continue
         target = Target(library.name, library.version, 1.0 / float(rate), _grid_options(segment))
@@ -134,6 +131,8 @@ def targets_in_use(store: Store, limit: int = MAX_TARGETS) -> list[Target]:
             found.append(target)
     used = {t.library for t in found}
     for library in sorted(libraries.values(), key=lambda lib: lib.updated_at, reverse=True):
+        if len(found) >= limit:
+            break
         if library.name not in used:
             first = store.primitives.list(library.name, limit=1)[0][0]
             dt = float(first.parameters.get("template_dt") or 0.0)
@@ -240,6 +239,7 @@ class Warmer:
                 await asyncio.wait_for(self._poke.wait(), self._interval)
             self._poke.clear()
             try:
+                await self._executor.ready()  # respawns idle dead workers, sees new ones
                 await self._refresh()
             except Exception:
                 logger.exception("warming the workers after a library change failed")

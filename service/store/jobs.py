@@ -171,9 +171,24 @@ class JobRepository:
             ).fetchall()
         return [row["id"] for row in rows], failed
 
+    def recent_grids(self, limit: int) -> list[tuple[str, dict[str, Any], float | None]]:
+        """``(library, segment options, sample rate)`` of the most recent succeeded jobs."""
+        with self._db.reading() as conn:
+            rows = conn.execute(
+                "SELECT library_name, options, json_extract(result, '$.sample_rate') AS rate"
+                " FROM jobs WHERE status = 'succeeded' ORDER BY created_at DESC, rowid DESC"
+                " LIMIT ?",
+                (limit,),
+            ).fetchall()
+        out = []
+        for row in rows:
+            segment = json.loads(row["options"]).get("segment", {})
+            out.append((row["library_name"], segment, row["rate"]))
+        return out
+
     def release(self, job_id: str, *, keep_attempt: bool = False) -> None:
         """Put a running job back to ``queued``: its worker died (``keep_attempt``), or the
-        server is stopping (then the attempt is not counted)."""
+        server is stopping or the executor lost it (then the attempt is not counted)."""
         with self._db.transaction() as conn:
             conn.execute(
                 "UPDATE jobs SET status = 'queued', started_at = NULL, progress = 0,"

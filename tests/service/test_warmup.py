@@ -8,6 +8,7 @@ import os
 import signal
 import time
 from collections.abc import AsyncIterator, Callable
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +19,7 @@ from service.jobs.pool import WorkerPool
 from service.jobs.progress import ProgressReporter
 from service.jobs.warmup import Target, Warmer, targets_in_use
 from service.store import Store
+from tests.service.test_pool import always_crash, square
 
 pytestmark = pytest.mark.anyio
 
@@ -109,6 +111,18 @@ async def test_a_respawned_worker_starts_warm(
         await asyncio.sleep(0.05)
     pid, entries = await pool.run(memo_counts)
     assert pid != first_pid and entries == 2
+
+
+async def test_a_warm_up_that_ends_its_worker_is_not_run_again_on_the_respawned_one() -> None:
+    """A warm-up call that kills the worker is reported, and dropped: the next call runs
+    on a respawned worker instead of dying of the same warm-up (worker-crashed)."""
+    pool = WorkerPool(1)
+    try:
+        outcomes = await pool.warm(always_crash, timeout=60)
+        assert len(outcomes) == 1 and isinstance(outcomes[0], BrokenProcessPool)
+        assert await pool.run(square, 3) == 9
+    finally:
+        pool.shutdown()
 
 
 def _succeeded_job(store: Store, library: str, rate: float, segment: dict[str, Any]) -> None:
