@@ -438,6 +438,7 @@ def startup_main(args: argparse.Namespace) -> int:
             health_after = time.monotonic() - started
             report = asyncio.run(load_startup.drive(base))
     report.update(workers=args.workers, cold_cache=args.cold_cache, health_after_s=health_after)
+    report["engine"] = load_startup.engine_in_process(load_startup.recordings())
     load_startup.print_startup(report)
     failures = load_startup.startup_problems(report)
     print("FAIL: " + "; ".join(failures) if failures else "OK: every job succeeded")

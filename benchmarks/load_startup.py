@@ -6,7 +6,9 @@ answers, sends 20 short 2D recordings at once (paper-style 5-segment drawing seq
 :mod:`fixtures.drawing`, seeds 0-19, about 600-700 samples at 100 Hz, learning off)
 against the seeded ``drawing-2d`` library: the *first pass*. When they have all ended it
 sends the same 20 again (the *steady pass*) and then once more with ``method=dtw`` (the
-DTW baseline through the service, for comparison).
+DTW baseline through the service, for comparison). After the server has stopped, the
+same recordings go through ``engine.segment`` in the benchmark's own process (library
+trained there, warm), the reference on the same machine at the same time.
 
 Each job is measured by its **job time**, from the server's timestamps: samples per
 second = recording samples / (``finished_at`` - ``started_at``). Per pass it reports the
@@ -129,6 +131,30 @@ async def drive(base: str) -> dict[str, Any]:
     }
 
 
+def engine_in_process(items: list[tuple[str, bytes, int]]) -> dict[str, float]:
+    """The same recordings through ``engine.segment`` in this process (the seeded
+    library trained here, kernels and tables warm): the reference for the service."""
+    import engine
+    from fixtures import drawing
+    from service.ingest import ReadOptions, read_trajectory
+
+    demos, dt = drawing.library_demonstrations(0)
+    library = [engine.train_primitive(d, dt, name=k) for k, d in demos.items()]
+    trajectories = [read_trajectory(data, ReadOptions()) for _, data, _ in items]
+    out = {}
+    for method in ("dmp", "dtw"):
+        options = engine.SegmentOptions(method=method, learn=False)
+        rates = []
+        for rep in range(2):  # the first pass warms the kernels and the tables
+            for t in trajectories:
+                started = time.perf_counter()
+                engine.segment(t.positions, t.dt, library, options)
+                if rep:
+                    rates.append(t.n_samples / (time.perf_counter() - started))
+        out[f"median_samples_per_s_{method}"] = statistics.median(rates)
+    return out
+
+
 @contextlib.contextmanager
 def numba_cache(cold: bool) -> Iterator[dict[str, str]]:
     """Extra environment for the server: an empty ``NUMBA_CACHE_DIR`` when ``cold``."""
@@ -157,6 +183,12 @@ def print_startup(report: dict[str, Any]) -> None:
             f"{1000 * p['median_job_s']:6.1f} ms (max {1000 * p['slowest_job_s']:6.1f})  queued "
             f"median {p['median_queued_s']:5.2f} s  wall {p['wall_s']:5.2f} s  "
             f"slowest submit {1000 * p['slowest_submit_s']:6.0f} ms"
+        )
+    if "engine" in report:
+        e = report["engine"]
+        print(
+            f"  engine in this process, same recordings: DMP {e['median_samples_per_s_dmp']:.0f}"
+            f" samples/s, DTW {e['median_samples_per_s_dtw']:.0f} (median)"
         )
 
 
