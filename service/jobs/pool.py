@@ -13,8 +13,10 @@ A call given a ``timeout`` that runs past it has its worker killed (a running ca
 cannot be cancelled otherwise), the slot rebuilt, and :class:`JobTimeoutError` raised.
 
 :meth:`WorkerPool.warm` queues a call on every worker (behind the call it runs, before
-the next) and on every worker spawned later, until the next ``warm``; a warm-up that
-ends its worker is dropped, so a respawned worker does not die of it again.
+the next; all workers but one, then the last, so one is free meanwhile, and a call
+prefers a worker that is not warming up) and on every worker spawned later, until the
+next ``warm``; a warm-up that ends its worker is dropped, so a respawned worker does not
+die of it again.
 
 Ready (``GET /ready``) means at least one slot has a live worker process. Workers are
 spawned when the pool is built and again right after a slot is rebuilt, so a live
@@ -34,6 +36,7 @@ import asyncio
 import logging
 import multiprocessing
 import os
+import time
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -80,6 +83,8 @@ class _Slot:
         self._context = context
         self._warm_call = warm_call
         self._warm_done = warm_done
+        #: warm-up calls queued on this worker (done ones are dropped when looked at)
+        self.warm_ups: list[Future[Any]] = []
         self.executor = self._spawn()
 
     def _spawn(self) -> ProcessPoolExecutor:
@@ -88,9 +93,24 @@ class _Slot:
         executor = ProcessPoolExecutor(max_workers=1, mp_context=self._context)
         executor.submit(os.getpid)  # start the process now, so readiness sees it
         warm = self._warm_call()
+        self.warm_ups = []
         if warm is not None:  # queued before any call: a respawned worker starts warm
-            executor.submit(warm[0], *warm[1]).add_done_callback(self._warm_done)
+            future = executor.submit(warm[0], *warm[1])
+            future.add_done_callback(self._warm_done)
+            self.warm_ups.append(future)
         return executor
+
+    def warming(self) -> bool:
+        """Whether a warm-up call is queued or running on this worker."""
+        self.warm_ups = [f for f in self.warm_ups if not f.done()]
+        return bool(self.warm_ups)
+
+    def warm(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+        """Queue a warm-up call (behind the call running, before the next)."""
+        future = self.executor.submit(fn, *args)
+        future.add_done_callback(self._warm_done)
+        self.warm_ups.append(future)
+        return future
 
     def alive(self) -> bool:
         """Whether the slot's worker process is running."""
@@ -211,6 +231,14 @@ class WorkerPool:
         if self._closed:
             raise RuntimeError("the worker pool is shut down")
         slot = await self._idle.get()
+        if slot.warming():  # rather a worker that is not warming up, if one is idle
+            others = [self._idle.get_nowait() for _ in range(self._idle.qsize())]
+            ready = next((other for other in others if not other.warming()), None)
+            if ready is not None:
+                others[others.index(ready)] = slot
+                slot = ready
+            for other in others:
+                self._idle.put_nowait(other)
         self._busy.add(slot.index)
         return slot
 
@@ -235,18 +263,35 @@ class WorkerPool:
     ) -> list[Any]:
         """Queue ``fn(*args)`` on every worker (after the call it runs, before the next).
 
-        Returns what each worker returned, or the exception it raised; a respawned
-        worker runs the same call first, until the next ``warm``.
+        All workers but one first, then the last one, so that with two or more workers
+        one is free to take a call (an upload to inspect) while the others warm up; a
+        call prefers a worker that is not warming up. Returns what each worker returned,
+        or the exception it raised; a respawned worker runs the same call first, until
+        the next ``warm``.
         """
         if self._closed:
             return []
         self._warm = (fn, args)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        slots = self._slots
+        rounds = [slots[:-1], slots[-1:]] if len(slots) > 1 else [slots]
+        outcomes: list[Any] = []
+        for group in rounds:
+            left = None if deadline is None else max(0.0, deadline - time.monotonic())
+            outcomes += await self._warm_group(group, fn, args, left)
+        return outcomes
+
+    async def _warm_group(
+        self,
+        group: list[_Slot],
+        fn: Callable[..., Any],
+        args: tuple[Any, ...],
+        timeout: float | None,
+    ) -> list[Any]:
         futures = []
-        for slot in self._slots:
+        for slot in group:
             try:
-                submitted = slot.executor.submit(fn, *args)
-                submitted.add_done_callback(self._warm_done)
-                futures.append(asyncio.wrap_future(submitted))
+                futures.append(asyncio.wrap_future(slot.warm(fn, *args)))
             except (BrokenProcessPool, RuntimeError) as exc:  # dead or shut down: respawned later
                 logger.warning("worker %d cannot be warmed now: %s", slot.index, exc)
         if not futures:

@@ -19,7 +19,7 @@ from service.jobs.pool import WorkerPool
 from service.jobs.progress import ProgressReporter
 from service.jobs.warmup import Target, Warmer, targets_in_use
 from service.store import Store
-from tests.service.test_pool import always_crash, square
+from tests.service.test_pool import always_crash, sleep_and_mark, square
 
 pytestmark = pytest.mark.anyio
 
@@ -111,6 +111,25 @@ async def test_a_respawned_worker_starts_warm(
         await asyncio.sleep(0.05)
     pid, entries = await pool.run(memo_counts)
     assert pid != first_pid and entries == 2
+
+
+async def test_a_call_during_a_long_warm_up_runs_at_once_on_the_worker_left_free(
+    tmp_path: Path,
+) -> None:
+    """Two workers, a 3 s warm-up: one worker warms first, and a call made meanwhile runs
+    on the other without waiting (the first upload after start is not held up)."""
+    pool = WorkerPool(2)
+    try:
+        await asyncio.gather(pool.run(square, 1), pool.run(square, 2))  # both processes up
+        warming = asyncio.create_task(pool.warm(sleep_and_mark, str(tmp_path), "warm", 3.0))
+        await asyncio.sleep(0.2)
+        started = time.monotonic()
+        assert await pool.run(square, 3) == 9
+        assert time.monotonic() - started < 1.5
+        outcomes = await warming
+        assert sorted(outcomes) == [("warm", 1), ("warm", 2)]
+    finally:
+        pool.shutdown()
 
 
 async def test_a_warm_up_that_ends_its_worker_is_not_run_again_on_the_respawned_one() -> None:
