@@ -247,7 +247,7 @@ class Warmer:
     async def _refresh(self, *, first: bool = False) -> None:
         """Warm every worker if the targets changed (or on the first call)."""
         targets = await asyncio.to_thread(targets_in_use, self._store)
-        if targets == self._current and not first:
+        if set(targets) == set(self._current) and not first:  # the order only ranks them
             return
         payload = await asyncio.to_thread(warm_payload, self._store, targets)
         t0 = time.monotonic()

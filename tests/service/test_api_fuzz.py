@@ -7,7 +7,6 @@ declared and its body valid against the declared schema.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -49,16 +48,16 @@ def _operations() -> list[tuple[str, str]]:
 def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[schemathesis.BaseSchema]:
     """The schema of a running app on a fresh database holding one 2-DOF library."""
     directory = tmp_path_factory.mktemp("fuzz")
-    app = create_app(Settings(db=directory / "db.sqlite3", workers=1, seed_libraries=False))
+    # Without the warm-up: /ready would answer its declared 503 while the worker warms up,
+    # which the no-5xx check cannot tell from a fault (the warm-up has tests of its own).
+    settings = Settings(db=directory / "db.sqlite3", workers=1, seed_libraries=False, warm_up=False)
+    app = create_app(settings)
     schema = schemathesis.openapi.from_asgi("/openapi.json", app)
     with asgi.get_client(app) as client:
         assert client.post("/libraries", json={"name": LIBRARY, "dof": 2}).status_code == 201
         document = {"name": "line", "parameters": build_primitive(2).to_dict()}
         response = client.post(f"/libraries/{LIBRARY}/primitives", json=document)
         assert response.status_code == 201, response.text
-        deadline = time.monotonic() + 60  # /ready is a declared 503 until the worker is warm
-        while client.get("/ready").status_code != 200 and time.monotonic() < deadline:
-            time.sleep(0.1)
     yield schema
     asgi.shutdown_lifespans()
 
