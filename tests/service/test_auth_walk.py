@@ -58,9 +58,10 @@ def open_page(request: pytest.FixtureRequest) -> bool:
 async def secured(
     make_settings: Callable[..., Settings], helpers: Any, open_page: bool
 ) -> AsyncIterator[tuple[Any, httpx.AsyncClient]]:
-    running = helpers.running_app(make_settings(api_keys=[KEY], open_page=open_page))
+    # No warm-up: /ready answers 200 at once (it is 503 while the workers warm up).
+    settings = make_settings(api_keys=[KEY], open_page=open_page, warm_up=False)
+    running = helpers.running_app(settings)
     async with running as client:
-        await helpers.wait_ready(client)  # /ready is 503 until the workers are warm
         yield running.app, client
 
 
