@@ -2,7 +2,7 @@
 
 In the store with the real engine (two jobs started on the same library version, each
 learned B), and end to end: ``dmpseg upload --concurrency 4`` against a real ``dmpseg
-serve`` with two workers and the seeded kitchen library without B.
+serve`` with two workers and the kitchen library (:mod:`fixtures.kitchen`) without B.
 """
 
 from __future__ import annotations
@@ -112,25 +112,27 @@ def test_a_different_movement_learned_meanwhile_is_still_added(
 
 
 def test_concurrent_uploads_sharing_a_new_movement_add_exactly_one_primitive(
-    tmp_path: Path,
+    tmp_path: Path, library_without_b: list[engine.Primitive]
 ) -> None:
     """Four recordings that each contain B, uploaded with --concurrency 4 to a server
-    with two workers and the seeded kitchen library without B: one primitive is added,
-    all four results name it, and at least two of the jobs ran side by side."""
+    with two workers and the kitchen library without B: one primitive is added, all four
+    results name it, and at least two of the jobs ran side by side."""
     folder = tmp_path / "session"
     folder.mkdir()
     for seed in SEEDS:
         (folder / f"abc-{seed}.csv").write_text(csv_text(abc_sequence(seed), ("x", "y", "z")))
     (tmp_path / "server").mkdir()
-    with running_server(tmp_path / "server", DMPSEG_SEED_LIBRARIES="true") as base:
+    with running_server(tmp_path / "server") as base:
         with http_client(base) as http:
-            primitives = http.get("/libraries/kitchen-3d/primitives").json()["items"]
-            b = next(p for p in primitives if p["name"] == "B")
-            assert http.delete(f"/libraries/kitchen-3d/primitives/{b['id']}").status_code == 204
-            before = {p["id"] for p in primitives} - {b["id"]}
+            assert http.post("/libraries", json={"name": "kitchen", "dof": 3}).status_code == 201
+            for p in library_without_b:
+                document = {"name": p.name, "parameters": p.to_dict()}
+                response = http.post("/libraries/kitchen/primitives", json=document)
+                assert response.status_code == 201, response.text
+            before = {p["id"] for p in http.get("/libraries/kitchen/primitives").json()["items"]}
         upload = subprocess.run(
             [sys.executable, "-m", "service.cli", "upload", str(folder), "--server", base]
-            + ["--library", "kitchen-3d", "--api-key", KEY, "--concurrency", "4"],
+            + ["--library", "kitchen", "--api-key", KEY, "--concurrency", "4"],
             cwd=ROOT,
             capture_output=True,
             text=True,
@@ -138,7 +140,7 @@ def test_concurrent_uploads_sharing_a_new_movement_add_exactly_one_primitive(
         )
         assert upload.returncode == 0, upload.stdout + upload.stderr
         with http_client(base) as http:
-            after = http.get("/libraries/kitchen-3d/primitives").json()["items"]
+            after = http.get("/libraries/kitchen/primitives").json()["items"]
             listed = http.get("/segmentations", params={"limit": 50}).json()["items"]
             jobs = [http.get(f"/segmentations/{j['id']}").json() for j in listed]
     added = [p for p in after if p["id"] not in before]
