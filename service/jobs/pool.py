@@ -33,6 +33,7 @@ an initializer would run too late (the child imports the parent's main module fi
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -58,6 +59,8 @@ BLAS_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"
 
 #: How long to wait for a killed worker to be reaped, in seconds.
 _REAP_SECONDS = 5.0
+#: How often a call waiting for a worker that is not warming up looks again, in seconds.
+_WARM_RECHECK_S = 0.05
 
 
 def _worker_processes(executor: ProcessPoolExecutor) -> list[BaseProcess]:
@@ -185,6 +188,7 @@ class WorkerPool:
         for slot in self._slots:
             self._idle.put_nowait(slot)
         self._busy: set[int] = set()
+        self._released = asyncio.Event()
         self._closed = False
 
     async def run(
@@ -230,21 +234,31 @@ class WorkerPool:
     async def _take(self) -> _Slot:
         if self._closed:
             raise RuntimeError("the worker pool is shut down")
-        slot = await self._idle.get()
-        if slot.warming():  # rather a worker that is not warming up, if one is idle
+        while True:
+            slot = await self._idle.get()
+            if not slot.warming():
+                break
+            # Rather a worker that is not warming up: an idle one, else wait for one that
+            # is busy to be released (or for this warm-up to end), unless all are warming.
             others = [self._idle.get_nowait() for _ in range(self._idle.qsize())]
-            ready = next((other for other in others if not other.warming()), None)
-            if ready is not None:
-                others[others.index(ready)] = slot
-                slot = ready
+            free = next((other for other in others if not other.warming()), None)
+            if free is not None:
+                others[others.index(free)], slot = slot, free
             for other in others:
                 self._idle.put_nowait(other)
+            if free is not None or all(other.warming() for other in self._slots):
+                break
+            self._idle.put_nowait(slot)
+            self._released.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._released.wait(), _WARM_RECHECK_S)
         self._busy.add(slot.index)
         return slot
 
     def _release(self, slot: _Slot) -> None:
         self._busy.discard(slot.index)
         self._idle.put_nowait(slot)
+        self._released.set()
 
     async def ready(self) -> Readiness:
         """Ready when at least one worker process is alive; idle dead workers are respawned."""

@@ -116,15 +116,16 @@ async def test_a_respawned_worker_starts_warm(
 async def test_a_call_during_a_long_warm_up_runs_at_once_on_the_worker_left_free(
     tmp_path: Path,
 ) -> None:
-    """Two workers, a 3 s warm-up: one worker warms first, and a call made meanwhile runs
-    on the other without waiting (the first upload after start is not held up)."""
+    """Two workers, a 3 s warm-up: one worker warms first, and calls made meanwhile (six
+    at once, as uploads sent together) all run on the other without waiting for it."""
     pool = WorkerPool(2)
     try:
         await asyncio.gather(pool.run(square, 1), pool.run(square, 2))  # both processes up
         warming = asyncio.create_task(pool.warm(sleep_and_mark, str(tmp_path), "warm", 3.0))
         await asyncio.sleep(0.2)
         started = time.monotonic()
-        assert await pool.run(square, 3) == 9
+        results = await asyncio.gather(*(pool.run(square, i) for i in range(6)))
+        assert results == [i * i for i in range(6)]
         assert time.monotonic() - started < 1.5
         outcomes = await warming
         assert sorted(outcomes) == [("warm", 1), ("warm", 2)]
