@@ -15,7 +15,7 @@ false`` until then); afterwards it checks the library versions every
 and warms every worker again when a library in use changed. The executor also runs the
 last warm-up on every worker it starts later (a respawned local worker, a Dask worker
 that joined). Tables live in each worker's memory only: nothing is written to disk.
-After the first warm-up the API process loads the kernels too (in a thread), for
+During the first warm-up the API process loads the kernels too (in a thread), for
 :mod:`service.jobs.learned`.
 
 *In use* means the grids of the last :data:`RECENT_JOBS` succeeded DMP jobs (library,
@@ -115,7 +115,14 @@ class Target(NamedTuple):
 
 
 def _grid_options(segment: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
-    return tuple((k, segment[k]) for k in GRID_FIELDS if segment.get(k) is not None)
+    """The grid fields of a job's segment options, defaults filled in (so that a job with
+    the default options and a library warmed with them name the same target)."""
+    import engine
+
+    defaults = engine.SegmentOptions()
+    return tuple(
+        (k, segment[k] if segment.get(k) is not None else getattr(defaults, k)) for k in GRID_FIELDS
+    )
 
 
 def targets_in_use(store: Store, limit: int = MAX_TARGETS) -> list[Target]:
@@ -137,7 +144,7 @@ def targets_in_use(store: Store, limit: int = MAX_TARGETS) -> list[Target]:
             first = store.primitives.list(library.name, limit=1)[0][0]
             dt = float(first.parameters.get("template_dt") or 0.0)
             if dt > 0:
-                found.append(Target(library.name, library.version, dt, ()))
+                found.append(Target(library.name, library.version, dt, _grid_options({})))
     return found[:limit]
 
 
@@ -223,17 +230,20 @@ class Warmer:
 
     async def _watch(self) -> None:
         started = time.monotonic()
+        # this process matches learned primitives inside a write transaction: its kernels
+        # load meanwhile, in a thread, rather than while the first jobs run
+        here = asyncio.create_task(asyncio.to_thread(load_kernels_here))
         try:
             await self._refresh(first=True)
         except Exception:  # warming is an optimisation: jobs run cold rather than not at all
             logger.exception("the first warm-up failed; workers build their tables on first use")
+        try:
+            await here
+        except Exception:
+            logger.exception("loading the engine's kernels in the API process failed")
         finally:
             self.first_warm_up_s = time.monotonic() - started
             self._warm.set()
-        try:  # this process matches learned primitives inside a write transaction
-            await asyncio.to_thread(load_kernels_here)
-        except Exception:
-            logger.exception("loading the engine's kernels in the API process failed")
         while True:
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._poke.wait(), self._interval)

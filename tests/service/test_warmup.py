@@ -157,17 +157,25 @@ def test_recent_job_grids_come_first_then_libraries_without_jobs(
     store: Store, make_primitive: Callable[..., Primitive]
 ) -> None:
     """Targets: the grid of each recent DMP job's library (newest first, once), then the
-    other libraries at their primitives' rate; DTW jobs and empty libraries say nothing."""
+    other libraries at their primitives' rate; DTW jobs and empty libraries say nothing,
+    and a job on a library's own rate with default options names its default target."""
     for name in ("a", "b", "c"):
         _library(store, name, make_primitive, 1)
     store.libraries.create("empty", 2)
     _succeeded_job(store, "b", 50.0, {"method": "dmp", "search": "greedy", "learn": False})
     _succeeded_job(store, "c", 25.0, {"method": "dtw"})
     found = targets_in_use(store, limit=5)
-    assert found[0] == Target("b", 2, 1 / 50.0, (("method", "dmp"), ("search", "greedy")))
+    greedy = (("method", "dmp"), ("search", "greedy"), ("min_duration", 0.3))
+    assert found[0] == Target("b", 2, 1 / 50.0, (*greedy, ("max_duration", 3.0)))
     assert {t.library for t in found[1:]} == {"a", "c"}
-    assert all(t.dt == 0.02 and t.options == () for t in found[1:])
+    defaults = (("method", "dmp"), ("search", "global"), ("min_duration", 0.3))
+    assert all(t.dt == 0.02 and t.options == (*defaults, ("max_duration", 3.0)) for t in found[1:])
     assert len(targets_in_use(store)) == 2
+    before = targets_in_use(store, limit=5)
+    _succeeded_job(store, "a", 50.0, {"learn": False})  # a's own rate, default options
+    assert {t for t in targets_in_use(store, limit=5) if t.library == "a"} == {
+        t for t in before if t.library == "a"
+    }
 
 
 class Collected:
