@@ -23,8 +23,6 @@ from service.store import Store
 from tests.service.live_server import KEY, http_client, running_server
 from tests.service.test_e2e_server import ROOT
 
-pytestmark = pytest.mark.usefixtures("needs_engine")
-
 #: Seeds of ``A B C`` sequences whose B the engine learns as one piece (seed 1 learns
 #: B and C as one), so that every pair of them is the same movement to the search.
 SEEDS = (0, 2, 3, 4)

@@ -29,8 +29,6 @@ from tests.service.test_dask_executor import report_progress
 from tests.service.test_e2e_server import ROOT
 from tests.service.test_pool import square
 
-pytestmark = pytest.mark.usefixtures("needs_engine")
-
 DASK = str(Path(sys.executable).with_name("dask"))
 #: Longest a dmpseg serve may take to stop (a container's stop grace is 10 s).
 STOP_LIMIT_S = 10.0
