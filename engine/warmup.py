@@ -2,7 +2,8 @@
 
 The kernels in :mod:`engine.matching.kernels` and :mod:`engine.matching.table_kernels` (and the DTW
 baseline's distance in :mod:`engine.segmentation.dtw`, the candidate minima in
-:mod:`engine.segmentation.candidates`) are compiled on first use (about 4 s) and cached on disk;
+:mod:`engine.segmentation.candidates`, the rhythmic scoring of
+:mod:`engine.matching.rhythmic`) are compiled on first use (about 7 s) and cached on disk;
 :func:`warm_up` triggers that on a tiny synthetic primitive, so a container image or a
 worker process can pay it before the first job arrives.
 """
@@ -16,8 +17,11 @@ import numpy as np
 from engine.matching.response import response_bank
 from engine.matching.scoring import fit_piece_ends, tau_grid
 from engine.primitives.primitive import Primitive
+from engine.primitives.training import train_primitive
 from engine.segmentation.candidates import local_minima
 from engine.segmentation.dtw import dtw_distance
+from engine.segmentation.pipeline import segment
+from engine.segmentation.result import SegmentOptions
 
 
 def warm_up() -> float:
@@ -46,4 +50,16 @@ def warm_up() -> float:
     )
     dtw_distance(y[:3], y[:5])
     local_minima(np.array([1.0, 0.0, 1.0]))
+    _warm_rhythmic()
     return time.perf_counter() - t0
+
+
+def _warm_rhythmic(dt: float = 0.02) -> None:
+    """The rhythmic scoring kernel, through a tiny circle primitive and one segmentation
+    (about 3.5 s to compile, 0.04 s once cached)."""
+    t = np.arange(0.0, 2.0, dt)
+    circles = [
+        0.1 * np.c_[np.cos(2 * np.pi * t / p), np.sin(2 * np.pi * t / p)] for p in (0.5, 0.55, 0.6)
+    ]
+    primitive = train_primitive(circles, dt, name="warm-up-rhythmic", kind="rhythmic")
+    segment(circles[0], dt, [primitive], SegmentOptions(learn=False))
