@@ -165,11 +165,12 @@ def test_recent_job_grids_come_first_then_libraries_without_jobs(
     _succeeded_job(store, "b", 50.0, {"method": "dmp", "search": "greedy", "learn": False})
     _succeeded_job(store, "c", 25.0, {"method": "dtw"})
     found = targets_in_use(store, limit=5)
-    greedy = (("method", "dmp"), ("search", "greedy"), ("min_duration", 0.3))
-    assert found[0] == Target("b", 2, 1 / 50.0, (*greedy, ("max_duration", 3.0)))
+    window = (("min_duration", None), ("max_duration", None))  # the library's own window
+    greedy = (("method", "dmp"), ("search", "greedy"), *window)
+    assert found[0] == Target("b", 2, 1 / 50.0, greedy)
     assert {t.library for t in found[1:]} == {"a", "c"}
-    defaults = (("method", "dmp"), ("search", "global"), ("min_duration", 0.3))
-    assert all(t.dt == 0.02 and t.options == (*defaults, ("max_duration", 3.0)) for t in found[1:])
+    defaults = (("method", "dmp"), ("search", "global"), *window)
+    assert all(t.dt == 0.02 and t.options == defaults for t in found[1:])
     assert len(targets_in_use(store)) == 2
     before = targets_in_use(store, limit=5)
     _succeeded_job(store, "a", 50.0, {"learn": False})  # a's own rate, default options
