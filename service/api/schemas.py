@@ -13,7 +13,9 @@ from pydantic import BaseModel, ConfigDict, Field
 # The job's models are defined with the job documents (below the API, for the runner and
 # the callbacks) and re-exported here with the other bodies.
 from service.jobs.documents import JobStatus as JobStatus
+from service.jobs.documents import PosteriorPublic as PosteriorPublic
 from service.jobs.documents import Problem as Problem
+from service.jobs.documents import RunPublic as RunPublic
 from service.jobs.documents import SegmentationPublic as SegmentationPublic
 from service.jobs.documents import SegmentationResultPublic as SegmentationResultPublic
 from service.jobs.documents import SegmentationSummary as SegmentationSummary

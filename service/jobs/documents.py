@@ -40,8 +40,22 @@ class Problem(BaseModel):
     detail: str
 
 
+class PosteriorPublic(BaseModel):
+    """One hypothesis of a segment's label and its posterior probability."""
+
+    primitive_id: int | None = Field(
+        description="A primitive of the library; null for a primitive not in it ('new')"
+    )
+    name: str | None
+    probability: float = Field(ge=0, le=1)
+
+
 class SegmentPublic(BaseModel):
-    """One recognised piece: samples ``start`` (first) to ``end`` (one past the last)."""
+    """One recognised piece: samples ``start`` (first) to ``end`` (one past the last).
+
+    The confidence fields are null (``posterior`` empty) for the DTW baseline and in
+    results stored before they existed.
+    """
 
     start: int
     end: int
@@ -51,8 +65,60 @@ class SegmentPublic(BaseModel):
     primitive_name: str
     learned: bool = Field(description="True if the primitive was learned from this piece")
     score: float | None
-    tau: float | None = Field(description="Fitted time scale, 1/s")
-    goal: list[float]
+    tau: float | None = Field(
+        description="Fitted time scale, 1/s (a rhythmic primitive: one over its period)"
+    )
+    goal: list[float] = Field(description="Fitted goal (a rhythmic primitive: its centre)")
+    fit_start: int | None = Field(
+        default=None, description="Sample where the fitted start state applies"
+    )
+    fit_end: int | None = Field(
+        default=None,
+        description="Last sample of the piece the primitive was fitted to (a segment "
+        "reported to end later also holds the rest that followed it)",
+    )
+    amplitude: list[float] | None = Field(
+        default=None, description="Fitted amplitude per DOF of a rhythmic primitive"
+    )
+    confidence: float | None = Field(
+        default=None,
+        ge=0,
+        le=1,
+        description="Posterior probability of the label over the library's primitives "
+        "and a new primitive",
+    )
+    runner_up_id: int | None = Field(
+        default=None, description="The best alternative; null when it is a new primitive"
+    )
+    runner_up_name: str | None = Field(default=None, description="'new' for a new primitive")
+    margin: float | None = Field(
+        default=None,
+        description="Log-likelihood ratio per sample (and DOF) against the runner-up",
+    )
+    margin_new: float | None = Field(
+        default=None,
+        description="Log-likelihood ratio per sample (and DOF) against a new primitive",
+    )
+    posterior: list[PosteriorPublic] = Field(
+        default_factory=list, description="The most probable hypotheses, most probable first"
+    )
+    uncertain: bool = Field(
+        default=False, description="confidence is below the job's min_confidence"
+    )
+
+
+class RunPublic(BaseModel):
+    """Consecutive segments of one primitive: a repeated movement, or one phase."""
+
+    start: int = Field(description="First sample of the run's first segment")
+    end: int = Field(description="One past the last sample of its last segment")
+    t_start: float
+    t_end: float
+    primitive_id: int | None
+    primitive_name: str
+    learned: bool = Field(description="True if its first segment learned the primitive")
+    first: int = Field(description="Index of the run's first segment in segments")
+    count: int = Field(ge=1, description="Segments in the run")
 
 
 class PartPublic(BaseModel):
@@ -75,6 +141,16 @@ class SegmentationResultPublic(BaseModel):
     """Segments sorted and covering the recording, and the primitives learned."""
 
     segments: list[SegmentPublic]
+    runs: list[RunPublic] = Field(
+        default_factory=list,
+        description="Consecutive segments of one primitive merged, with their count "
+        "(a gap between split parts ends a run)",
+    )
+    window: list[float] | None = Field(
+        default=None,
+        description="Shortest and longest segment of the run in seconds (the library's "
+        "own, unless min_duration/max_duration were given)",
+    )
     learned_primitives: list[int]
     n_samples: int
     sample_rate: float
@@ -147,8 +223,35 @@ class SegmentationPublic(SegmentationSummary):
                                 "score": 2.4,
                                 "tau": 0.77,
                                 "goal": [0.1, 0.05],
+                                "fit_start": 0,
+                                "fit_end": 129,
+                                "amplitude": None,
+                                "confidence": 0.97,
+                                "runner_up_id": None,
+                                "runner_up_name": "new",
+                                "margin": 0.8,
+                                "margin_new": 0.8,
+                                "posterior": [
+                                    {"primitive_id": 3, "name": "circle", "probability": 0.97},
+                                    {"primitive_id": None, "name": "new", "probability": 0.03},
+                                ],
+                                "uncertain": False,
                             }
                         ],
+                        "runs": [
+                            {
+                                "start": 0,
+                                "end": 130,
+                                "t_start": 0.0,
+                                "t_end": 1.29,
+                                "primitive_id": 3,
+                                "primitive_name": "circle",
+                                "learned": False,
+                                "first": 0,
+                                "count": 1,
+                            }
+                        ],
+                        "window": [0.3, 3.0],
                         "learned_primitives": [],
                         "n_samples": 130,
                         "sample_rate": 100.0,

@@ -84,11 +84,19 @@ def joined_positions(trajectories: Sequence[Any], parts: Parts) -> NDArray[np.fl
 def shifted_segment(segment: dict[str, Any], offset: int, dt: float) -> dict[str, Any]:
     """A segment of a part (``Segment.to_dict()``) moved ``offset`` samples on."""
     moved = dict(segment)
-    for key in ("start", "end", "fit_start"):
+    for key in ("start", "end", "fit_start", "fit_end"):
         if moved.get(key) is not None:
             moved[key] = int(moved[key]) + offset
     for key in ("t_start", "t_end"):
         moved[key] = float(moved[key]) + offset * dt
+    return moved
+
+
+def shifted_run(run: dict[str, Any], offset: int, dt: float, before: int) -> dict[str, Any]:
+    """A run of a part (``Run.to_dict()``) moved ``offset`` samples on; its ``first``
+    segment counted after the ``before`` segments of the earlier parts."""
+    moved = shifted_segment(run, offset, dt)
+    moved["first"] = int(run["first"]) + before
     return moved
 
 

@@ -180,15 +180,18 @@ def _segment_parts(
     """``engine.segment`` on each gap-free part, in the whole recording's time base.
 
     A primitive learned in one part joins the library of the parts after it, so a new
-    movement that recurs after a gap is recognised there.
+    movement that recurs after a gap is recognised there. Runs are the engine's, per part
+    (a gap ends a run); the window is the union of the parts' windows.
     """
     import engine
     from engine import SegmentOptions
-    from service.jobs.parts import part_progress, place, shifted_segment
+    from service.jobs.parts import part_progress, place, shifted_run, shifted_segment
 
     segment_options = SegmentOptions(**options)
     parts = place(trajectories)
     segments: list[dict[str, Any]] = []
+    runs: list[dict[str, Any]] = []
+    windows: list[list[float]] = []
     learned: list[Any] = []
     notes: list[str] = []
     total = sum(parts.lengths)
@@ -219,10 +222,13 @@ def _segment_parts(
             for p in result.learned
         }
         learned.extend(p.with_(key=keys[p.key]) for p in result.learned)
-        for segment in result.segments:
-            moved = shifted_segment(segment.to_dict(), offset, parts.dt)
-            moved["primitive_key"] = keys.get(moved["primitive_key"], moved["primitive_key"])
-            segments.append(moved)
+        document = result.to_dict()
+        for run in document["runs"]:
+            runs.append(_renamed(shifted_run(run, offset, parts.dt, len(segments)), keys))
+        for segment in document["segments"]:
+            segments.append(_renamed(shifted_segment(segment, offset, parts.dt), keys))
+        if "window" in document:
+            windows.append(document["window"])
     if not segments:  # every part too short: the engine says why for the longest
         longest = max(trajectories, key=lambda t: t.n_samples)
         engine.segment(longest.positions, longest.dt, library, segment_options)
@@ -230,6 +236,8 @@ def _segment_parts(
     warnings = [w for t in trajectories for w in t.warnings] + notes
     return {
         "segments": segments,
+        "runs": runs,
+        "window": [min(w[0] for w in windows), max(w[1] for w in windows)] if windows else None,
         "learned": [{"key": p.key, "parameters": p.to_dict()} for p in learned],
         "n_samples": parts.n_samples,
         "sample_rate": float(trajectories[0].sample_rate),
@@ -238,3 +246,19 @@ def _segment_parts(
         "parts": part_docs,
         "gaps": gap_docs,
     }
+
+
+def _renamed(document: dict[str, Any], keys: dict[str, str]) -> dict[str, Any]:
+    """A segment or run of a part with its learned primitives' keys renamed by ``keys``.
+
+    The primitive, the runner-up and every hypothesis of the posterior are renamed.
+    """
+    out = dict(document)
+    for field in ("primitive_key", "runner_up_key"):
+        if out.get(field) is not None:
+            out[field] = keys.get(out[field], out[field])
+    if "posterior" in out:
+        out["posterior"] = [
+            {**entry, "key": keys.get(entry["key"], entry["key"])} for entry in out["posterior"]
+        ]
+    return out

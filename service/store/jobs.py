@@ -9,6 +9,7 @@ from typing import Any
 
 from service.store.database import Database, utc_now
 from service.store.errors import ConflictError, NotFoundError
+from service.store.job_results import result_document
 from service.store.libraries import bump_version
 from service.store.primitives import insert_primitive, next_learned_name
 from service.store.records import JobRecord, PrimitiveRecord
@@ -192,11 +193,12 @@ class JobRepository:
 
     def succeed(self, job_id: str, outcome: dict[str, Any]) -> JobRecord:
         """Finish a job in one transaction: write learned primitives, bump the version, store
-        the result with segments referring to primitive ids.
+        the result with segments and runs referring to primitive ids
+        (:func:`service.store.job_results.result_document`).
 
         ``outcome`` is what :func:`service.jobs.tasks.segment_recording` returns: ``segments``
-        with engine ``primitive_key`` values (a library primitive's key is its id),
-        ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
+        and ``runs`` with engine ``primitive_key`` values (a library primitive's key is its
+        id), ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
         ``warnings``.
         """
         with self._db.transaction() as conn:
@@ -211,7 +213,7 @@ class JobRepository:
                 learned_ids[item["key"]] = (new_id, name)
             if learned_ids:
                 bump_version(conn, library_id)
-            result = _result_document(outcome, learned_ids)
+            result = result_document(outcome, learned_ids)
             conn.execute(
                 "UPDATE jobs SET status = 'succeeded', progress = 1, finished_at = ?, result = ?,"
                 " error = NULL WHERE id = ?",
@@ -227,40 +229,3 @@ class JobRepository:
                 (utc_now(), json.dumps(problem), job_id),
             )
         return self.get(job_id)
-
-
-def _result_document(
-    outcome: dict[str, Any], learned_ids: dict[str, tuple[int, str]]
-) -> dict[str, Any]:
-    """The stored result: engine keys replaced by primitive ids and names."""
-    segments = []
-    for seg in outcome["segments"]:
-        key = str(seg["primitive_key"])
-        if key in learned_ids:
-            primitive_id, name = learned_ids[key]
-        else:
-            primitive_id, name = (int(key) if key.isdigit() else None), seg["primitive_name"]
-        segments.append(
-            {
-                "start": int(seg["start"]),
-                "end": int(seg["end"]),
-                "t_start": float(seg["t_start"]),
-                "t_end": float(seg["t_end"]),
-                "primitive_id": primitive_id,
-                "primitive_name": name,
-                "learned": bool(seg["learned"]),
-                "score": seg["score"],
-                "tau": seg["tau"],
-                "goal": list(seg["goal"]),
-            }
-        )
-    return {
-        "segments": segments,
-        "learned_primitives": [primitive_id for primitive_id, _ in learned_ids.values()],
-        "n_samples": int(outcome["n_samples"]),
-        "sample_rate": float(outcome["sample_rate"]),
-        "t0_ns": outcome.get("t0_ns"),
-        "warnings": list(outcome.get("warnings", [])),
-        "parts": outcome.get("parts", []),
-        "gaps": outcome.get("gaps", []),
-    }
