@@ -75,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     segment.add_argument("--threshold", type=float)
     segment.add_argument("--min-duration", type=float, help="shortest piece, seconds")
     segment.add_argument("--max-duration", type=float, help="longest piece, seconds")
+    segment.add_argument(
+        "--min-confidence", type=float, help="mark segments less sure than this (0-1) uncertain"
+    )
     segment.add_argument("--json", action="store_true", help="print the result as JSON")
     segment.add_argument(
         "--plot", type=Path, help="also write the segmentation plot (.png, or .svg by suffix)"

@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 from service.jobs import tasks
-from service.jobs.options import segment_window
+from service.jobs.options import confidence_option, segment_window
 from service.settings import Settings
 from service.store import Store
 
@@ -67,6 +67,7 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
                 "learn": (not args.no_learn) and args.method == "dmp",
                 "threshold": args.threshold,
                 **segment_window(args.min_duration, args.max_duration),
+                **confidence_option(args.min_confidence),
             },
         }
         job = store.jobs.create(library.name, recording.id, options)
@@ -120,14 +121,25 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
 
 
 def _print_segments(result: dict[str, Any]) -> None:
-    print(f"{'start':>7} {'end':>7} {'t_start':>8} {'t_end':>8}  {'score':>8}  primitive")
+    print(
+        f"{'start':>7} {'end':>7} {'t_start':>8} {'t_end':>8}  {'score':>8}  {'conf':>5}  primitive"
+    )
     for s in result.get("segments", []):
         score = "" if s["score"] is None else f"{s['score']:8.3f}"
+        confidence = "" if s.get("confidence") is None else f"{s['confidence']:5.2f}"
         mark = " (learned)" if s["learned"] else ""
+        if s.get("uncertain"):
+            mark += f" (uncertain; runner-up {s.get('runner_up_name')})"
         print(
             f"{s['start']:>7} {s['end']:>7} {s['t_start']:>8.3f} {s['t_end']:>8.3f}  "
-            f"{score:>8}  {s['primitive_name']} [{s['primitive_id']}]{mark}"
+            f"{score:>8}  {confidence:>5}  {s['primitive_name']} [{s['primitive_id']}]{mark}"
         )
+    for run in result.get("runs", []):
+        if run["count"] > 1:
+            print(
+                f"run: {run['primitive_name']} x{run['count']}, "
+                f"{run['t_start']:.3f}-{run['t_end']:.3f} s"
+            )
     for warning in result.get("warnings", []):
         print(f"warning: {warning}", file=sys.stderr)
 

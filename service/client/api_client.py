@@ -206,7 +206,8 @@ class Client:
         """Upload ``path`` (unless stored) and queue one job for it, at most once ever.
 
         ``options``: ``method``, ``search``, ``learn``, ``threshold``, ``min_duration``,
-        ``max_duration`` and the reader fields :data:`READER_FIELDS`. Returns
+        ``max_duration``, ``min_confidence`` and the reader fields :data:`READER_FIELDS`.
+        Returns
         ``{"id", "status"}``.
         """
         path = Path(path)

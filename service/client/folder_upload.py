@@ -83,12 +83,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_window_arguments(parser: argparse.ArgumentParser) -> None:
-    """The gap, time range and segment window flags of ``dmpseg upload``."""
+    """The gap, time range, segment window and confidence flags of ``dmpseg upload``."""
     parser.add_argument("--max-gap", type=float, help="seconds: longer gaps refused or split")
     parser.add_argument("--split", action="store_true", help="split at gaps longer than --max-gap")
     parser.add_argument("--time-range", help="seconds from the first sample: START,END")
     parser.add_argument("--min-duration", type=float, help="shortest piece, seconds")
     parser.add_argument("--max-duration", type=float, help="longest piece, seconds")
+    parser.add_argument(
+        "--min-confidence", type=float, help="mark segments less sure than this (0-1) uncertain"
+    )
 
 
 def collect(paths: list[Path], patterns: tuple[str, ...]) -> list[tuple[Path, Path | None]]:
@@ -147,6 +150,7 @@ def _options(args: argparse.Namespace) -> dict[str, Any]:
         time_range=args.time_range,
         min_duration=args.min_duration,
         max_duration=args.max_duration,
+        min_confidence=args.min_confidence,
     )
 
 

@@ -134,6 +134,23 @@ def segment_window(min_duration: float | None, max_duration: float | None) -> di
     return window
 
 
+def confidence_option(min_confidence: float | None) -> dict[str, float]:
+    """``{"min_confidence": value}`` for a value in [0, 1]; ``{}`` when not given.
+
+    Raises
+    ------
+    OptionError
+        Naming ``min_confidence``.
+    """
+    if min_confidence is None:
+        return {}
+    if not (math.isfinite(min_confidence) and 0.0 <= min_confidence <= 1.0):
+        raise OptionError(
+            "min_confidence", f"must be a probability in [0, 1], got {min_confidence:g}"
+        )
+    return {"min_confidence": float(min_confidence)}
+
+
 def stored_reader(reader: dict[str, Any], stored: dict[str, Any]) -> dict[str, Any]:
     """The reader fields of a job on a stored recording: the request's, else the upload's."""
     keys = [k for k in READER_FIELDS if k in reader or k in stored]

@@ -11,6 +11,7 @@ import pytest
 from engine.primitives.primitive import Primitive
 from service.cli import build_parser, main
 from service.store import Store
+from tests.service.conftest import build_sequence_csv
 
 
 def test_library_create_export_import_delete_round_trip(
@@ -122,3 +123,51 @@ def test_bad_window_and_time_range_flags_name_the_option(
     train = ["library", "train", "draw", "--primitive", "p", str(seq), "--db", db]
     assert main([*train, "--time-range", "x"]) == 1
     assert "time_range" in capsys.readouterr().err
+
+
+def test_segment_min_confidence_marks_uncertain_segments_and_is_stored(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """--min-confidence 1 marks every segment below certainty uncertain, is kept in the
+    job's options, and the table names the runner-up of each uncertain segment."""
+    from tests.service.demonstrations import line_csvs
+
+    db = str(tmp_path / "db.sqlite3")
+    demos = []
+    for name, data in line_csvs(3):
+        (tmp_path / name).write_bytes(data)
+        demos.append(str(tmp_path / name))
+    seq = tmp_path / "seq.csv"
+    seq.write_bytes(build_sequence_csv(("line", "line"), 3))
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    assert main(["library", "train", "draw", "--primitive", "line", *demos, "--db", db]) == 0
+    capsys.readouterr()
+    base = ["segment", str(seq), "--library", "draw", "--db", db, "--no-learn"]
+    assert main([*base, "--json", "--min-confidence", "1"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    segments = result["segments"]
+    assert [s["uncertain"] for s in segments] == [s["confidence"] < 1 for s in segments]
+    assert any(s["uncertain"] for s in segments)
+    store = Store(Path(db))
+    assert store.jobs.get(result["id"]).options["segment"]["min_confidence"] == 1.0
+    store.close()
+    assert main([*base, "--min-confidence", "1"]) == 0
+    table = capsys.readouterr().out
+    assert "conf" in table.splitlines()[0]
+    assert "(uncertain; runner-up " in table
+
+
+def test_a_min_confidence_outside_0_to_1_names_the_option(
+    tmp_path: Path, drawing_csv: bytes, capsys: pytest.CaptureFixture
+) -> None:
+    """--min-confidence 1.5 exits 1 naming min_confidence, before any job is stored."""
+    db = str(tmp_path / "db.sqlite3")
+    seq = tmp_path / "seq.csv"
+    seq.write_bytes(drawing_csv)
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    argv = ["segment", str(seq), "--library", "draw", "--db", db, "--min-confidence", "1.5"]
+    assert main(argv) == 1
+    assert "min_confidence" in capsys.readouterr().err
+    store = Store(Path(db))
+    assert store.jobs.list()[1] == 0
+    store.close()

@@ -230,3 +230,35 @@ def test_upload_flags_split_the_gap_and_set_the_window(server: str, tmp_path: Pa
     assert len(job["result"]["parts"]) == 2 and len(job["result"]["gaps"]) == 1
     lengths = [s["t_end"] - s["t_start"] for s in job["result"]["segments"]]
     assert max(lengths) <= 2.5 * 1.2
+
+
+def test_upload_min_confidence_reaches_the_job_and_a_bad_one_is_reported(
+    server: str, tmp_path: Path
+) -> None:
+    """--min-confidence 1 marks the segments below certainty uncertain in the written job
+    and the uncertain column of the CSV; 1.5 fails the file with the problem naming it."""
+    folder = tmp_path / "sure"
+    folder.mkdir()
+    (folder / "seq.csv").write_bytes(build_sequence_csv(("line", "squiggle-h"), 12))
+    done = subprocess.run(
+        _command(server, str(folder), "--min-confidence", "1"),
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+    )
+    assert done.returncode == 0, done.stderr.decode()
+    segments = json.loads((folder / "seq.dmpseg.json").read_text())["result"]["segments"]
+    assert [s["uncertain"] for s in segments] == [s["confidence"] < 1 for s in segments]
+    rows = (folder / "seq.segments.csv").read_text().splitlines()
+    column = rows[0].split(",").index("uncertain")
+    assert [r.split(",")[column] for r in rows[1:]] == [
+        "true" if s["uncertain"] else "false" for s in segments
+    ]
+    bad = subprocess.run(
+        _command(server, str(folder), "--min-confidence", "1.5"),
+        cwd=ROOT,
+        env=_env(),
+        capture_output=True,
+    )
+    assert bad.returncode == 1
+    assert "min_confidence" in bad.stdout.decode()

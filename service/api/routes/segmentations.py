@@ -38,6 +38,7 @@ from service.jobs.options import (
     MAX_SECONDS,
     READER_CHOICES,
     OptionError,
+    confidence_option,
     segment_window,
     stored_reader,
 )
@@ -82,6 +83,14 @@ async def create_segmentation(
         float | None,
         Form(gt=0, le=MAX_SECONDS, description="Longest piece, seconds (default: the engine's)"),
     ] = None,
+    min_confidence: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=1,
+            description="Mark segments whose confidence is below it uncertain (0 to 1)",
+        ),
+    ] = None,
     callback_url: Annotated[
         str | None, Form(description="http(s) URL POSTed the job, signed, when it ends")
     ] = None,
@@ -102,6 +111,7 @@ async def create_segmentation(
     await check_callback_target(callback, runner.callbacks.policy)
     try:
         window = segment_window(min_duration, max_duration)
+        labels = confidence_option(min_confidence)
     except OptionError as exc:
         raise option_error(exc) from exc
     segment = SegmentOptions(
@@ -110,6 +120,7 @@ async def create_segmentation(
         learn=(method == "dmp") if learn is None else learn,
         threshold=threshold,
         **window,
+        **labels,
     )
     segment_fields = {
         "method": segment.method,
@@ -117,6 +128,7 @@ async def create_segmentation(
         "learn": segment.learn,
         "threshold": segment.threshold,
         **window,
+        **labels,
     }
     data = await read_upload(file, "file") if file is not None else None
     if data is not None:
