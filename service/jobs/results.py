@@ -21,6 +21,25 @@ CSV_COLUMNS = (
     "learned",
     "score",
     "tau",
+    "confidence",
+    "runner_up_id",
+    "runner_up_name",
+    "margin",
+    "margin_new",
+    "uncertain",
+    "run",
+)
+RUN_COLUMNS = (
+    "run",
+    "start",
+    "end",
+    "t_start",
+    "t_end",
+    "primitive_id",
+    "primitive_name",
+    "learned",
+    "first",
+    "count",
 )
 
 
@@ -72,15 +91,35 @@ def require_mcap(record: RecordingRecord, job_id: str) -> None:
         )
 
 
-def segments_csv(result: dict[str, Any]) -> str:
-    """The segments of a result as CSV, one row per segment, with a header."""
+def run_of_segments(result: dict[str, Any]) -> list[int | None]:
+    """Per segment, the index of the run it belongs to (``None`` in results without runs)."""
+    index: list[int | None] = [None] * len(result.get("segments", []))
+    for i, run in enumerate(result.get("runs", [])):
+        for k in range(run["first"], min(run["first"] + run["count"], len(index))):
+            index[k] = i
+    return index
+
+
+def _table(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(CSV_COLUMNS)
-    for segment in result.get("segments", []):
-        row = [segment.get(column) for column in CSV_COLUMNS]
-        writer.writerow(["" if value is None else _cell(value) for value in row])
+    writer.writerow(columns)
+    for row in rows:
+        values = [row.get(column) for column in columns]
+        writer.writerow(["" if value is None else _cell(value) for value in values])
     return buffer.getvalue()
+
+
+def segments_csv(result: dict[str, Any]) -> str:
+    """The segments of a result as CSV, one row per segment, with a header."""
+    runs = run_of_segments(result)
+    rows = [{**seg, "run": run} for seg, run in zip(result.get("segments", []), runs, strict=True)]
+    return _table(CSV_COLUMNS, rows)
+
+
+def runs_csv(result: dict[str, Any]) -> str:
+    """The runs of a result as CSV, one row per run, with a header."""
+    return _table(RUN_COLUMNS, [{**run, "run": i} for i, run in enumerate(result.get("runs", []))])
 
 
 def _cell(value: Any) -> str:

@@ -275,13 +275,34 @@ def list_segmentations(
     },
 )
 def get_segments_csv(id: str, store: StoreDep) -> Response:
-    """``start,end,t_start,t_end,primitive_id,primitive_name,learned,score,tau`` per segment."""
+    """One row per segment: ``start,end,t_start,t_end,primitive_id,primitive_name,learned,
+    score,tau``, then ``confidence,runner_up_id,runner_up_name,margin,margin_new,uncertain``
+    and ``run`` (the index of its run in ``runs.csv``)."""
     job = store.jobs.get(id)
-    text = results.segments_csv(results.finished_result(job))
+    return _csv(results.segments_csv(results.finished_result(job)), f"{id}.segments.csv")
+
+
+@router.get(
+    "/{id}/runs.csv",
+    summary="A finished job's runs as CSV",
+    response_class=Response,
+    responses={
+        200: {"content": {"text/csv": {}}, "description": "One row per run"},
+        **problem_responses(404, 409),
+    },
+)
+def get_runs_csv(id: str, store: StoreDep) -> Response:
+    """One row per run of consecutive segments of one primitive: ``run,start,end,t_start,
+    t_end,primitive_id,primitive_name,learned,first,count``."""
+    job = store.jobs.get(id)
+    return _csv(results.runs_csv(results.finished_result(job)), f"{id}.runs.csv")
+
+
+def _csv(text: str, filename: str) -> Response:
     return Response(
         text,
         media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{id}.segments.csv"'},
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
     )
 
 
