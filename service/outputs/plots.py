@@ -42,7 +42,11 @@ _CHANNEL_COLOURS = ("#222222", "#666666", "#999999")
 
 @dataclass(frozen=True)
 class SegmentationPlot:
-    """A segmentation figure and what was drawn on its time axes."""
+    """A segmentation figure and what was drawn on its time axes.
+
+    ``uncertain`` holds the indices of the hatched segments, ``runs`` the labels of the
+    runs marked with a bracket (``"grate ×12"``).
+    """
 
     figure: Figure
     time_axes: Axes
@@ -50,21 +54,33 @@ class SegmentationPlot:
     n_cuts: int
     n_candidates: int
     labels: tuple[str, ...]
+    uncertain: tuple[int, ...] = ()
+    runs: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
 class PrimitivePlot:
-    """A primitive figure: the nominal rollout over its stored template."""
+    """A primitive figure: the nominal rollout over its stored template (``cycles``: the
+    cycles drawn of a rhythmic primitive, 0 for a discrete one)."""
 
     figure: Figure
     n_rollout: int
     n_template: int
+    cycles: float = 0.0
 
 
 def segment_label(segment: Mapping[str, Any]) -> str:
-    """The primitive's name, with ``(new)`` when the segment learned it."""
+    """The primitive's name, with ``(new)`` when the segment learned it and the
+    confidence when there is one (``"reach 0.97"``)."""
     name = str(segment.get("primitive_name") or "?")
-    return f"{name} (new)" if segment.get("learned") else name
+    label = f"{name} (new)" if segment.get("learned") else name
+    confidence = segment.get("confidence")
+    return label if confidence is None else f"{label} {confidence:.2f}"
+
+
+def run_label(run: Mapping[str, Any]) -> str:
+    """A run's primitive and count, ``"grate ×12"``."""
+    return f"{run.get('primitive_name') or '?'} ×{run['count']}"
 
 
 def _colour_map(segments: Sequence[Mapping[str, Any]]) -> dict[str, str]:
@@ -107,14 +123,30 @@ def _draw_channels(
 
 def _draw_segments(
     ax: Axes, segments: Sequence[Mapping[str, Any]], dt: float, colours: Mapping[str, str]
-) -> tuple[int, int, list[str]]:
-    """Shade and label each segment; draw the chosen cuts. Returns (spans, cuts, labels)."""
+) -> tuple[int, int, list[str], list[int]]:
+    """Shade and label each segment, hatch the uncertain ones; draw the chosen cuts.
+
+    Returns (spans, cuts, labels, indices of the uncertain segments).
+    """
     labels: list[str] = []
+    uncertain: list[int] = []
     cuts = 0
     transform = ax.get_xaxis_transform()
     for i, seg in enumerate(segments):
         t0, t1 = seg["start"] * dt, seg["end"] * dt
         ax.axvspan(t0, t1, color=_colour(seg, colours), alpha=0.22, lw=0, gid=f"segment-{i}")
+        if seg.get("uncertain"):
+            ax.axvspan(
+                t0,
+                t1,
+                fill=False,
+                hatch="///",
+                edgecolor="#555555",
+                lw=0,
+                alpha=0.6,
+                gid=f"uncertain-{i}",
+            )
+            uncertain.append(i)
         label = segment_label(seg)
         labels.append(label)
         ax.text(
@@ -131,7 +163,39 @@ def _draw_segments(
         if i > 0:
             ax.axvline(t0, color="#333333", lw=1.0, ls="-", alpha=0.8)
             cuts += 1
-    return len(segments), cuts, labels
+    return len(segments), cuts, labels, uncertain
+
+
+def _draw_runs(ax: Axes, runs: Sequence[Mapping[str, Any]], dt: float) -> list[str]:
+    """A bracket above each run of more than one segment, labelled ``name ×count``."""
+    labels: list[str] = []
+    transform = ax.get_xaxis_transform()
+    for run in runs:
+        if run.get("count", 1) < 2:
+            continue
+        t0, t1 = run["start"] * dt, run["end"] * dt
+        ax.plot(
+            [t0, t0, t1, t1],
+            [1.01, 1.03, 1.03, 1.01],
+            color="#333333",
+            lw=1.0,
+            transform=transform,
+            clip_on=False,
+            gid="run",
+        )
+        label = run_label(run)
+        ax.text(
+            (t0 + t1) / 2,
+            1.035,
+            label,
+            transform=transform,
+            ha="center",
+            va="bottom",
+            fontsize=8,
+            clip_on=False,
+        )
+        labels.append(label)
+    return labels
 
 
 def _draw_path(
@@ -163,13 +227,16 @@ def segmentation_figure(
     channels: Sequence[str] | None = None,
     units: str = "",
     title: str = "",
+    runs: Sequence[Mapping[str, Any]] = (),
 ) -> SegmentationPlot:
     """The paper's Figure-1 view of a segmentation.
 
     Every channel over time; each segment shaded in its primitive's colour and labelled
-    (learned primitives marked ``(new)``); candidate cut points as dots; the chosen cuts
-    as vertical lines. For 2 or 3 DOF a second panel shows the path in space coloured by
-    segment (3 DOF: the x–y and x–z projections).
+    with its confidence (learned primitives marked ``(new)``), uncertain segments
+    hatched; runs of several segments of one primitive bracketed above the axes
+    (``grate ×12``); candidate cut points as dots; the chosen cuts as vertical lines.
+    For 2 or 3 DOF a second panel shows the path in space coloured by segment (3 DOF:
+    the x–y and x–z projections).
     """
     positions = np.asarray(positions, dtype=float)
     n_dof = positions.shape[1]
@@ -181,7 +248,8 @@ def segmentation_figure(
     grid = figure.add_gridspec(2, 3 if with_path else 1)
     time_axes = figure.add_subplot(grid[:, :2] if with_path else grid[:, 0])
     _draw_channels(time_axes, positions, dt, channels, found)
-    n_spans, n_cuts, labels = _draw_segments(time_axes, segments, dt, colours)
+    n_spans, n_cuts, labels, uncertain = _draw_segments(time_axes, segments, dt, colours)
+    run_labels = _draw_runs(time_axes, runs, dt)
     time_axes.set_xlim(0, max(positions.shape[0] - 1, 1) * dt)
     time_axes.set_xlabel("time [s]")
     time_axes.set_ylabel(f"position [{units}]" if units else "position")
@@ -201,25 +269,54 @@ def segmentation_figure(
             )
     if title:
         figure.suptitle(title, fontsize=11)
-    return SegmentationPlot(figure, time_axes, n_spans, n_cuts, int(found.size), tuple(labels))
+    return SegmentationPlot(
+        figure,
+        time_axes,
+        n_spans,
+        n_cuts,
+        int(found.size),
+        tuple(labels),
+        tuple(uncertain),
+        tuple(run_labels),
+    )
 
 
 def primitive_figure(parameters: Mapping[str, Any], *, title: str = "") -> PrimitivePlot:
     """A primitive's nominal rollout (start to goal in its mean duration), solid, over the
     stored template demonstration, dashed.
 
-    Only one demonstration is kept with a primitive (the DTW template); the other
-    training demonstrations are not stored, so they cannot be drawn.
+    A rhythmic primitive's cycle runs around its nominal centre at its period for as long
+    as the template lasts, from the phase closest to the template's first sample, so its
+    cycles lie over the demonstration's. Only one demonstration is kept with a primitive
+    (the DTW template); the other training demonstrations are not stored, so they cannot
+    be drawn.
     """
     import engine
     from engine import Primitive
 
     primitive = Primitive.from_dict(dict(parameters))
     dt = float(primitive.template_dt)
-    nominal = engine.rollout(
-        primitive, start=primitive.start, goal=primitive.goal, duration=primitive.duration, dt=dt
-    )
     template = np.asarray(primitive.template, dtype=float)
+    cycles = 0.0
+    if primitive.rhythmic:
+        nominal = engine.rollout(
+            primitive,
+            start=template[0],
+            goal=primitive.goal,
+            duration=primitive.duration,
+            dt=dt,
+            n_steps=len(template),
+            phase0=None,
+        )
+        cycles = (len(template) - 1) * dt / primitive.duration
+    else:
+        nominal = engine.rollout(
+            primitive,
+            start=primitive.start,
+            goal=primitive.goal,
+            duration=primitive.duration,
+            dt=dt,
+        )
     n_dof = nominal.shape[1]
     with_path = n_dof in (2, 3)
     figure = Figure(figsize=(7.5 if with_path else 5, 3), layout="constrained")
@@ -239,8 +336,11 @@ def primitive_figure(parameters: Mapping[str, Any], *, title: str = "") -> Primi
         path.set_aspect("equal", adjustable="datalim")
         path.legend(fontsize=7, loc="best")
         path.grid(alpha=0.3)
-    figure.suptitle(title or primitive.name, fontsize=10)
-    return PrimitivePlot(figure, len(nominal), len(template))
+    heading = title or primitive.name
+    if primitive.rhythmic:
+        heading += f" · rhythmic, period {primitive.duration:.2f} s"
+    figure.suptitle(heading, fontsize=10)
+    return PrimitivePlot(figure, len(nominal), len(template), cycles)
 
 
 def render(figure: Figure, fmt: ImageFormat, *, dpi: int = 100) -> bytes:
@@ -260,7 +360,7 @@ def _metadata(fmt: ImageFormat) -> dict[str, Any]:
 def renamed(
     segments: Sequence[Mapping[str, Any]], names: Mapping[int, str]
 ) -> list[dict[str, Any]]:
-    """Segments with their primitive's current name where ``names`` knows its id."""
+    """Segments (or runs) with their primitive's current name where ``names`` knows its id."""
     out = []
     for seg in segments:
         pid = seg.get("primitive_id")
@@ -306,6 +406,7 @@ def segmentation_image(
         channels=trajectory.channels,
         units=trajectory.units,
         title=title,
+        runs=renamed(result.get("runs", []), names or {}),
     )
     return render(plot.figure, fmt)
 

@@ -75,6 +75,42 @@ def test_segmentation_figure_shades_one_span_per_segment(dof: int, n_axes: int) 
     assert spans[2].get_facecolor() == spans[0].get_facecolor()
 
 
+def test_uncertain_segments_are_hatched_and_labels_carry_the_confidence() -> None:
+    """A label is the primitive's name and confidence ("p0 0.97"); only the uncertain
+    segment gets a hatched overlay; a segment without a confidence keeps its bare name."""
+    segments = _segments([0, 100, 180, 300], (False, True, False))
+    segments[0]["confidence"], segments[1]["confidence"] = 0.97, 0.41
+    segments[1]["uncertain"] = True
+    plot = plots.segmentation_figure(_positions(300, 2), 0.01, segments)
+    assert plot.labels == ("p0 0.97", "p1 (new) 0.41", "p0")
+    assert plot.uncertain == (1,)
+    hatched = [p for p in plot.time_axes.patches if (p.get_gid() or "").startswith("uncertain-")]
+    assert [p.get_gid() for p in hatched] == ["uncertain-1"]
+    assert hatched[0].get_hatch() == "///" and not hatched[0].get_fill()
+    svg = plots.render(plot.figure, "svg")
+    assert svg_segment_groups(svg) == ["segment-0", "segment-1", "segment-2"]
+
+
+def test_runs_of_several_segments_are_bracketed_with_their_count() -> None:
+    """A run of three segments gets a bracket labelled "p0 ×3" above the axes; runs of
+    one segment are not marked."""
+    segments = _segments([0, 50, 100, 150, 300], (False, False, False, False))
+    for seg in segments[:3]:
+        seg["primitive_id"], seg["primitive_name"] = 0, "p0"
+    runs = [
+        {"start": 0, "end": 150, "primitive_name": "p0", "first": 0, "count": 3},
+        {"start": 150, "end": 300, "primitive_name": "p1", "first": 3, "count": 1},
+    ]
+    plot = plots.segmentation_figure(_positions(300, 1), 0.01, segments, runs=runs)
+    assert plot.runs == ("p0 ×3",)
+    brackets = [line for line in plot.time_axes.lines if line.get_gid() == "run"]
+    assert len(brackets) == 1
+    assert list(brackets[0].get_xdata()) == pytest.approx([0.0, 0.0, 1.5, 1.5])
+    texts = [t.get_text() for t in plot.time_axes.texts]
+    assert "p0 ×3" in texts
+    assert plots.render(plot.figure, "png")[:8] == PNG_SIGNATURE
+
+
 def test_png_and_svg_renders_are_valid_and_keep_every_span() -> None:
     """PNG has the PNG signature and the figure's size in pixels; the SVG parses and holds
     one segment group per segment."""
