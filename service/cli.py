@@ -111,6 +111,13 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--primitive", required=True, help="name of the new primitive")
     train.add_argument("files", type=Path, nargs="+")
     train.add_argument("--n-basis", type=int, default=20)
+    train.add_argument(
+        "--kind",
+        choices=["auto", "discrete", "rhythmic", "units"],
+        default="auto",
+        help="auto: rhythmic when the demonstrations repeat a unit (default); units: a "
+        "discrete primitive of the repeated unit",
+    )
     _add_reader_arguments(train)
     library.choices["export"].add_argument("-o", "--output", type=Path)
     library.choices["import"].add_argument("file", type=Path)

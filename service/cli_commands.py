@@ -190,11 +190,13 @@ def _train(args: argparse.Namespace, store: Store, reader: dict, settings: Setti
         args.primitive,
         args.n_basis,
         lib.dof,
+        kind=args.kind,
     )
     if not outcome["ok"]:
         return _fail(outcome["problem"])
     record = store.primitives.add(lib.name, args.primitive, "demonstrations", outcome["parameters"])
-    print(f"trained primitive {record.name} [{record.id}] in {lib.name}")
+    kind = record.parameters.get("kind", "discrete")
+    print(f"trained primitive {record.name} [{record.id}] ({kind}) in {lib.name}")
     return 0
 
 

@@ -106,6 +106,35 @@ class LibraryList(BaseModel):
 # --- primitives ------------------------------------------------------------------------
 
 
+class DurationSummary(BaseModel):
+    """Mean, shortest and longest of the demonstrations' durations, in seconds."""
+
+    mean: float
+    min: float
+    max: float
+
+
+class DemonstrationsSummary(BaseModel):
+    """What a primitive's training demonstrations showed (``parameters.demonstrations``)."""
+
+    n: int = Field(description="Demonstrations the primitive was trained from")
+    duration: DurationSummary = Field(
+        description="Of each demonstration; of each unit of a repeated movement, each "
+        "period of a rhythmic primitive"
+    )
+    repetitions: list[int] = Field(
+        description="Per demonstration, the units (cycles, for a rhythmic primitive) it held"
+    )
+    residual: list[float] = Field(
+        description="Training residual per DOF: RMS difference between the demonstrations "
+        "and the primitive's rollout, relative to their extent"
+    )
+    held_out: list[float] | None = Field(
+        description="The same residual on demonstrations left out of the fit (null when "
+        "they could not be split)"
+    )
+
+
 class PrimitivePublic(BaseModel):
     """A primitive's summary."""
 
@@ -119,6 +148,14 @@ class PrimitivePublic(BaseModel):
                     "dof": 2,
                     "n_basis": 20,
                     "origin": "demonstrations",
+                    "kind": "discrete",
+                    "demonstrations": {
+                        "n": 10,
+                        "duration": {"mean": 1.2, "min": 1.0, "max": 1.5},
+                        "repetitions": [1, 1, 1, 1, 1, 1, 1, 1, 1, 1],
+                        "residual": [0.012, 0.015],
+                        "held_out": [0.02, 0.022],
+                    },
                     "created_at": "2025-01-01T12:00:00.000000Z",
                 }
             ]
@@ -131,6 +168,13 @@ class PrimitivePublic(BaseModel):
     dof: int
     n_basis: int
     origin: Origin
+    kind: Literal["discrete", "rhythmic"] = Field(
+        description="A point-to-point DMP, or a rhythmic one (a limit cycle)"
+    )
+    demonstrations: DemonstrationsSummary | None = Field(
+        description="Null for a primitive without them (learned from one piece, or "
+        "exported before they were kept)"
+    )
     created_at: str
 
 
@@ -193,12 +237,28 @@ class RolloutRequest(BaseModel):
         },
     )
 
-    start: list[float] | None = Field(default=None, description="Defaults to the nominal start")
-    goal: list[float] | None = Field(default=None, description="Defaults to the nominal goal")
+    start: list[float] | None = Field(
+        default=None,
+        description="Defaults to the nominal start (a rhythmic primitive starts at the "
+        "phase of its cycle closest to it)",
+    )
+    goal: list[float] | None = Field(
+        default=None,
+        description="Defaults to the nominal goal (a rhythmic primitive: the centre of its cycle)",
+    )
     duration: float | None = Field(
-        default=None, gt=0, le=600, description="Seconds; defaults to the nominal duration"
+        default=None,
+        gt=0,
+        le=600,
+        description="Seconds; defaults to the nominal duration (a rhythmic primitive: its period)",
     )
     rate: float = Field(default=100.0, gt=0, le=10_000, description="Samples per second")
+    cycles: float | None = Field(
+        default=None,
+        gt=0,
+        le=1000,
+        description="Rhythmic primitives only: cycles to generate (default 1)",
+    )
 
 
 class RolloutResponse(BaseModel):

@@ -114,10 +114,13 @@ def train_from_files(
     name: str,
     n_basis: int,
     dof: int | None,
+    kind: str = "auto",
 ) -> Outcome:
     """Train one primitive from demonstration files; returns ``parameters``.
 
     Demonstrations recorded at different rates are resampled to the first one's rate.
+    ``kind`` is :func:`engine.train_primitive`'s: ``auto`` trains a rhythmic primitive
+    when the demonstrations repeat a unit.
     """
 
     def work() -> Outcome:
@@ -132,7 +135,9 @@ def train_from_files(
             _check_dof(trajectory.n_dof, dof, f"demonstration {filename!r}")
             demos.append(trajectory.positions)
             warnings.extend(f"{filename}: {w}" for w in trajectory.warnings)
-        primitive = engine.train_primitive(demos, 1.0 / float(rate), name=name, n_basis=n_basis)
+        primitive = engine.train_primitive(
+            demos, 1.0 / float(rate), name=name, n_basis=n_basis, kind=kind
+        )
         return {"parameters": primitive.to_dict(), "warnings": warnings}
 
     return _guarded(work)

@@ -171,3 +171,33 @@ def test_a_min_confidence_outside_0_to_1_names_the_option(
     store = Store(Path(db))
     assert store.jobs.list()[1] == 0
     store.close()
+
+
+def test_library_train_kind_chooses_rhythmic_or_discrete(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """Circles train a rhythmic primitive by default and a discrete one with --kind
+    discrete; --kind rhythmic on lines exits 1 saying they repeat no unit."""
+    from tests.service.demonstrations import circles_csv, line_csvs
+
+    db = str(tmp_path / "db.sqlite3")
+    circles = []
+    for k in (3, 4, 5):
+        circles.append(tmp_path / f"c{k}.csv")
+        circles[-1].write_bytes(circles_csv(k, seed=k))
+    lines = []
+    for name, data in line_csvs(3):
+        lines.append(tmp_path / name)
+        lines[-1].write_bytes(data)
+    assert main(["library", "create", "draw", "--dof", "2", "--db", db]) == 0
+    train = ["library", "train", "draw", "--db", db]
+    assert main([*train, "--primitive", "loop", *map(str, circles)]) == 0
+    assert "(rhythmic)" in capsys.readouterr().out
+    assert main([*train, "--primitive", "loops", "--kind", "discrete", *map(str, circles)]) == 0
+    assert "(discrete)" in capsys.readouterr().out
+    assert main([*train, "--primitive", "wave", "--kind", "rhythmic", *map(str, lines)]) == 1
+    assert "repeat no unit" in capsys.readouterr().err
+    store = Store(Path(db))
+    kinds = {p.name: p.parameters["kind"] for p in store.primitives.all("draw")}
+    store.close()
+    assert kinds == {"loop": "rhythmic", "loops": "discrete"}

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import asyncio
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from fastapi import APIRouter, Query, Request, Response, status
@@ -23,6 +23,8 @@ from service.api.deps import (
 from service.api.limits import MAX_TRAINING_FIELDS, MAX_TRAINING_FILES
 from service.api.routes import problem_responses
 from service.api.schemas import (
+    DemonstrationsSummary,
+    DurationSummary,
     PrimitiveDetail,
     PrimitiveImport,
     PrimitiveList,
@@ -49,6 +51,7 @@ class TrainingForm(BaseModel):
 
     name: str = Field(min_length=1, max_length=100)
     n_basis: int = Field(default=20, ge=2, le=200)
+    kind: Literal["auto", "discrete", "rhythmic", "units"] = "auto"
     topic: str | None = None
     body: str | None = None
     columns: str | None = None
@@ -56,6 +59,25 @@ class TrainingForm(BaseModel):
     max_gap: float | None = Field(default=None, ge=0, le=MAX_SECONDS)
     split: bool | None = None
     time_range: str | None = None
+
+
+def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary | None:
+    """The summary of ``parameters["demonstrations"]`` (``None`` for a document without it)."""
+    demos = parameters.get("demonstrations")
+    if not isinstance(demos, dict) or not demos.get("durations"):
+        return None
+    durations = [float(d) for d in demos["durations"]]
+    repetitions = [int(r) for r in demos.get("repetitions") or [1] * len(durations)]
+    held_out = demos.get("held_out")
+    return DemonstrationsSummary(
+        n=len(repetitions),
+        duration=DurationSummary(
+            mean=sum(durations) / len(durations), min=min(durations), max=max(durations)
+        ),
+        repetitions=repetitions,
+        residual=[float(r) for r in demos.get("residual", [])],
+        held_out=None if held_out is None else [float(h) for h in held_out],
+    )
 
 
 def summary_document(record: PrimitiveRecord) -> PrimitivePublic:
@@ -67,6 +89,8 @@ def summary_document(record: PrimitiveRecord) -> PrimitivePublic:
         dof=record.dof,
         n_basis=record.n_basis,
         origin=record.origin,
+        kind=record.parameters.get("kind", "discrete"),
+        demonstrations=demonstrations_summary(record.parameters),
         created_at=record.created_at,  # type: ignore[arg-type]
     )
 
@@ -106,6 +130,13 @@ _CREATE_BODY: dict[str, Any] = {
                             "description": "CSV or MCAP demonstration files",
                         },
                         "n_basis": {"type": "integer", "default": 20},
+                        "kind": {
+                            "type": "string",
+                            "enum": ["auto", "discrete", "rhythmic", "units"],
+                            "default": "auto",
+                            "description": "auto: rhythmic when the demonstrations repeat a "
+                            "unit; units: a discrete primitive of the unit",
+                        },
                         "topic": {"type": "string"},
                         "body": {"type": "string"},
                         "columns": {"type": "string", "description": "comma-separated"},
@@ -162,7 +193,7 @@ async def _import(request: Request, library: LibraryRecord, store: StoreDep) -> 
     try:
         body = PrimitiveImport.model_validate_json(await request.body())
     except ValidationError as exc:
-        raise RequestValidationError(exc.errors(include_url=False)) from exc
+        raise _body_errors(exc) from exc
     primitive = Primitive.from_dict(body.parameters)
     _check_dof(primitive.n_dof, library)
     name = body.name or primitive.name
@@ -180,7 +211,7 @@ async def _train(
     try:
         parsed = TrainingForm.model_validate(fields)
     except ValidationError as exc:
-        raise RequestValidationError(exc.errors(include_url=False)) from exc
+        raise _body_errors(exc) from exc
     if not files:
         raise InvalidInputProblem(
             "the form needs one or more files in the field 'demonstrations'",
@@ -189,13 +220,19 @@ async def _train(
         )
     uploads = [(f.filename or f"demonstration-{i}", await f.read()) for i, f in enumerate(files)]
     try:
-        chosen = reader_options(**parsed.model_dump(exclude={"name", "n_basis"}))
+        chosen = reader_options(**parsed.model_dump(exclude={"name", "n_basis", "kind"}))
     except OptionError as exc:
         raise option_error(exc) from exc
     reader = {**chosen, "max_bytes": max_bytes}
     try:
         outcome = await pool.run(
-            tasks.train_from_files, uploads, reader, parsed.name, parsed.n_basis, library.dof
+            tasks.train_from_files,
+            uploads,
+            reader,
+            parsed.name,
+            parsed.n_basis,
+            library.dof,
+            parsed.kind,
         )
     except WorkerCrashedError as exc:
         raise ApiProblem(
@@ -205,6 +242,14 @@ async def _train(
         raise_problem(outcome["problem"])
     return await asyncio.to_thread(
         store.primitives.add, library.name, parsed.name, "demonstrations", outcome["parameters"]
+    )
+
+
+def _body_errors(exc: ValidationError) -> RequestValidationError:
+    """A body or form the model refused, its fields located under ``body`` as FastAPI's own
+    forms are (``body.kind: ...``)."""
+    return RequestValidationError(
+        [{**e, "loc": ("body", *e["loc"])} for e in exc.errors(include_url=False)]
     )
 
 
@@ -253,7 +298,12 @@ def delete_primitive(library: LibraryDep, store: StoreDep, id: PrimitiveId) -> R
 def rollout_primitive(
     library: LibraryDep, store: StoreDep, id: PrimitiveId, body: RolloutRequest
 ) -> RolloutResponse:
-    """The movement the primitive generates from ``start`` to ``goal`` in ``duration`` s."""
+    """The movement the primitive generates from ``start`` to ``goal`` in ``duration`` s.
+
+    A rhythmic primitive generates ``cycles`` cycles (default 1) of its limit cycle
+    around ``goal`` (its centre), ``duration`` being the period, from the phase closest
+    to ``start``.
+    """
     import engine
     from engine import Primitive
 
@@ -262,16 +312,22 @@ def rollout_primitive(
     start = _point(body.start, primitive.start, "start", library.dof)
     goal = _point(body.goal, primitive.goal, "goal", library.dof)
     duration = body.duration or float(primitive.duration)
-    if duration * body.rate > MAX_ROLLOUT_STEPS:
+    if body.cycles is not None and not primitive.rhythmic:
+        raise option_error(OptionError("cycles", "applies to rhythmic primitives only"))
+    span = duration * (body.cycles or 1.0)
+    if span * body.rate > MAX_ROLLOUT_STEPS:
         raise InvalidInputProblem(
-            f"duration * rate must be at most {MAX_ROLLOUT_STEPS} samples, "
-            f"got {duration * body.rate:.0f}",
+            f"duration * rate{' * cycles' if body.cycles else ''} must be at most "
+            f"{MAX_ROLLOUT_STEPS} samples, got {span * body.rate:.0f}",
             slug="rollout-too-long",
             title="Rollout too long",
         )
     dt = 1.0 / body.rate
+    extra: dict[str, Any] = {}
+    if primitive.rhythmic:  # the phase closest to start, for the cycles asked
+        extra = {"phase0": None, "n_steps": int(round(span / dt)) + 1}
     positions = np.asarray(
-        engine.rollout(primitive, start=start, goal=goal, duration=duration, dt=dt)
+        engine.rollout(primitive, start=start, goal=goal, duration=duration, dt=dt, **extra)
     )
     t = np.arange(positions.shape[0]) * dt
     return RolloutResponse(t=t.tolist(), positions=positions.tolist())
