@@ -172,8 +172,7 @@ class PrimitivePublic(BaseModel):
         description="A point-to-point DMP, or a rhythmic one (a limit cycle)"
     )
     demonstrations: DemonstrationsSummary | None = Field(
-        description="Null for a primitive without them (learned from one piece, or "
-        "exported before they were kept)"
+        description="Null for a primitive imported from a document exported before they were kept"
     )
     created_at: str
 
