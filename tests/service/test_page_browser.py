@@ -214,10 +214,11 @@ def test_library_view_adds_and_deletes_primitives_and_shows_problems(
 def test_upload_segment_rename_and_screenshot(page: Any, api: httpx.Client, tmp_path: Path) -> None:
     """With one primitive deleted from drawing-2d, the bundled sample segments with
     learning on: the table lists the true primitives and one learned one where the deleted
-    one was; renaming it shows the new name in the table and the library; the screenshot
-    is a real PNG."""
+    one was (learned at its first occurrence, recognised at its second, after two other
+    movements); renaming it shows the new name in the table and the library; the
+    screenshot is a real PNG."""
     truth = json.loads((SAMPLES / "drawing_sequence.truth.json").read_text())
-    missing = "squiggle-vi"
+    missing = "squiggle-long"
     total = api.get("/libraries/drawing-2d/primitives").json()["total"]
     _select_library(page, "drawing-2d", total)
     _delete_primitive(page, missing)
@@ -286,3 +287,36 @@ def test_reading_fields_split_a_gap_and_bound_the_pieces(
     result = api.get(f"/segmentations/{job_id}").json()["result"]
     assert len(result["gaps"]) == 1
     assert max(s["t_end"] - s["t_start"] for s in result["segments"]) <= 2.5 * 1.2
+
+
+def test_confidence_uncertain_segments_runs_and_primitive_kinds_are_shown(
+    page: Any, api: httpx.Client
+) -> None:
+    """With min confidence 1 on the page, the bundled sample's table shows each segment's
+    confidence and runner-up and flags the uncertain ones as the job does; the runs are
+    listed; the cards show each primitive's kind and training residual."""
+    total = api.get("/libraries/drawing-2d/primitives").json()["total"]
+    _select_library(page, "drawing-2d", total)
+    cards = page.locator("#primitives .card .kind").all_inner_texts()
+    assert cards and all(text.endswith("discrete") for text in cards)
+    details = page.locator("#primitives .card .demonstrations").all_inner_texts()
+    assert all("residual" in text for text in details)
+    page.fill("#min-confidence", "1")
+    page.set_input_files("#recording-file", str(SAMPLES / "drawing_sequence.csv"))
+    page.wait_for_selector("#segment-button:not([disabled])")
+    page.click("#segment-button")
+    page.wait_for_selector("#segments tbody tr", timeout=JOB_TIMEOUT_MS)
+    job_id = api.get("/segmentations", params={"limit": 1}).json()["items"][0]["id"]
+    result = api.get(f"/segmentations/{job_id}").json()["result"]
+    segments = result["segments"]
+    shown = page.locator("#segments td.confidence").all_inner_texts()
+    assert shown == [f"{s['confidence']:.2f}" for s in segments]
+    flags = page.locator("#segments td.flag").all_inner_texts()
+    assert flags == ["uncertain" if s["uncertain"] else "" for s in segments]
+    assert any(s["uncertain"] for s in segments)
+    assert page.locator("#segments tr.uncertain").count() == sum(s["uncertain"] for s in segments)
+    runner_ups = page.locator("#segments td.runner-up").all_inner_texts()
+    assert runner_ups == [s["runner_up_name"] for s in segments]
+    assert page.locator("#runs li").count() == len(result["runs"])
+    first = result["runs"][0]
+    assert page.inner_text("#runs li").startswith(f"{first['primitive_name']} ×{first['count']}")

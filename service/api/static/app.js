@@ -135,13 +135,23 @@ async function loadPrimitives() {
   await Promise.all(items.map((p) => loadThumbnail(p)));
 }
 
+/** "trained from 10 (1.0–1.5 s), residual 0.012, 0.015" (or nothing without demonstrations). */
+function describeDemonstrations(p) {
+  const d = p.demonstrations;
+  if (!d) return "";
+  const cycles = p.kind === "rhythmic" ? `, ${d.repetitions.join("/")} cycles` : "";
+  return `${d.n} demonstration(s), ${d.duration.min.toFixed(2)}–${d.duration.max.toFixed(2)} s${cycles}` +
+    ` · residual ${d.residual.map((r) => r.toFixed(3)).join(", ")}`;
+}
+
 function primitiveCard(p) {
   const remove = el("button", { type: "button", className: "danger", textContent: "delete" });
   remove.addEventListener("click", guarded(() => deletePrimitive(p)));
   return el("li", { className: "card", id: `primitive-${p.id}` }, [
     el("img", { className: "thumb", alt: `plot of ${p.name}` }),
     el("div", { className: "name", textContent: p.name }),
-    el("div", { className: "muted", textContent: `#${p.id} · ${p.origin}` }),
+    el("div", { className: "muted kind", textContent: `#${p.id} · ${p.origin} · ${p.kind}` }),
+    el("div", { className: "muted demonstrations", textContent: describeDemonstrations(p) }),
     remove,
   ]);
 }
@@ -179,6 +189,7 @@ function appendReading(form, withWindow) {
 async function addPrimitive() {
   const form = new FormData();
   form.append("name", $("primitive-name").value.trim());
+  form.append("kind", $("primitive-kind").value);
   appendReading(form, false);
   for (const file of $("demonstrations").files) form.append("demonstrations", file);
   await getJson(`/libraries/${encodeURIComponent(library())}/primitives`, { method: "POST", body: form });
@@ -223,6 +234,7 @@ async function segment() {
   form.append("method", $("method").value);
   form.append("search", $("search").value);
   form.append("learn", $("learn").checked ? "true" : "false");
+  if ($("min-confidence").value.trim()) form.append("min_confidence", $("min-confidence").value.trim());
   appendReading(form, true);
   if ((state.recording.streams || []).length > 1) {
     form.append(state.recording.format === "mcap" ? "topic" : "body", $("stream").value);
@@ -258,6 +270,9 @@ async function poll(path) {
 // --- result --------------------------------------------------------------------------
 
 const nameOf = (seg) => state.names.get(seg.primitive_id) || seg.primitive_name || "?";
+const runnerUpOf = (seg) =>
+  seg.runner_up_id == null ? seg.runner_up_name || "" : state.names.get(seg.runner_up_id) || seg.runner_up_name;
+const fixed = (value, digits) => (value == null ? "" : value.toFixed(digits));
 
 async function showResult() {
   const job = state.job;
@@ -271,15 +286,19 @@ async function showResult() {
     gaps.map((g) => `${g.t_start.toFixed(2)}–${g.t_end.toFixed(2)} s`).join(", ");
   $("segments").tBodies[0].replaceChildren(
     ...result.segments.map((seg, i) =>
-      el("tr", {}, [
+      el("tr", { className: seg.uncertain ? "uncertain" : "" }, [
         el("td", { textContent: String(i + 1) }),
         el("td", { textContent: seg.t_start.toFixed(2) }),
         el("td", { textContent: seg.t_end.toFixed(2) }),
         el("td", { className: seg.learned ? "primitive learned" : "primitive", textContent: nameOf(seg) + (seg.learned ? " (new)" : "") }),
-        el("td", { textContent: seg.score == null ? "" : seg.score.toFixed(3) }),
+        el("td", { textContent: fixed(seg.score, 3) }),
+        el("td", { className: "confidence", textContent: fixed(seg.confidence, 2) }),
+        el("td", { className: "runner-up", textContent: runnerUpOf(seg) }),
+        el("td", { className: "flag", textContent: seg.uncertain ? "uncertain" : "" }),
       ]),
     ),
   );
+  showRuns(result.runs || []);
   showLearned(result.learned_primitives || []);
   const url = await imageUrl(`/segmentations/${job.id}/plot.png`);
   if (state.plot) URL.revokeObjectURL(state.plot);
@@ -288,6 +307,19 @@ async function showResult() {
   img.src = url;
   await img.decode();
   img.dataset.rendered = String(Number(img.dataset.rendered || 0) + 1); // for tests: a new plot
+}
+
+function showRuns(runs) {
+  $("runs-panel").hidden = runs.length === 0;
+  $("runs").replaceChildren(
+    ...runs.map((run) =>
+      el("li", {
+        textContent: `${nameOf(run)}${run.learned ? " (new)" : ""} ×${run.count}, ` +
+          `${run.t_start.toFixed(2)}–${run.t_end.toFixed(2)} s` +
+          (run.count > 1 ? ` (segments ${run.first + 1}–${run.first + run.count})` : ""),
+      }),
+    ),
+  );
 }
 
 function showLearned(ids) {
