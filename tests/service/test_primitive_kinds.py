@@ -61,7 +61,8 @@ async def test_demonstrations_that_repeat_a_unit_train_a_rhythmic_primitive(
     library: httpx.AsyncClient,
 ) -> None:
     """Circles of 3, 4 and 5 cycles train a rhythmic primitive by default (period about
-    1 s, the cycles counted per demonstration); kind=discrete trains a discrete one."""
+    1 s, the cycles counted per demonstration); kind=discrete a discrete one of whole
+    demonstrations, kind=units a discrete one of the repeated unit (several per file)."""
     files = [(f"c{k}.csv", circles_csv(k, seed=k)) for k in (3, 4, 5)]
     rhythmic = await _train(library, "circle", files)
     assert rhythmic.status_code == 201, rhythmic.text
@@ -72,6 +73,12 @@ async def test_demonstrations_that_repeat_a_unit_train_a_rhythmic_primitive(
     discrete = await _train(library, "circles", files, kind="discrete")
     assert discrete.status_code == 201, discrete.text
     assert discrete.json()["kind"] == "discrete"
+    assert discrete.json()["demonstrations"]["repetitions"] == [1, 1, 1]
+    units = await _train(library, "circle-unit", files, kind="units")
+    assert units.status_code == 201, units.text
+    assert units.json()["kind"] == "discrete"
+    repetitions = units.json()["demonstrations"]["repetitions"]
+    assert len(repetitions) == 3 and min(repetitions) > 1
 
 
 async def test_a_kind_outside_its_choices_is_a_422_naming_the_field(
