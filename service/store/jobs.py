@@ -10,6 +10,7 @@ from typing import Any
 
 from service.store.database import Database, utc_now
 from service.store.errors import ConflictError, NotFoundError
+from service.store.job_results import result_document
 from service.store.libraries import bump_version
 from service.store.primitives import insert_primitive, next_learned_name
 from service.store.records import JobRecord, PrimitiveRecord
@@ -222,11 +223,12 @@ class JobRepository:
         self, job_id: str, outcome: dict[str, Any], *, match: LearnedMatcher | None = None
     ) -> JobRecord:
         """Finish a job in one transaction: write learned primitives, bump the version, store
-        the result with segments referring to primitive ids.
+        the result with segments and runs referring to primitive ids
+        (:func:`service.store.job_results.result_document`).
 
         ``outcome`` is what :func:`service.jobs.tasks.segment_recording` returns: ``segments``
-        with engine ``primitive_key`` values (a library primitive's key is its id),
-        ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
+        and ``runs`` with engine ``primitive_key`` values (a library primitive's key is its
+        id), ``learned`` as ``[{"key", "parameters"}]``, ``n_samples``, ``sample_rate``,
         ``warnings``.
 
         When the library changed while the job ran (its version is past the job's) and
@@ -256,7 +258,7 @@ class JobRepository:
                 learned_ids[item["key"]] = (new_id, name)
             if learned_ids:
                 bump_version(conn, library_id)
-            result = _result_document(outcome, learned_ids, reused)
+            result = result_document(outcome, learned_ids, reused)
             conn.execute(
                 "UPDATE jobs SET status = 'succeeded', progress = 1, finished_at = ?, result = ?,"
                 " error = NULL WHERE id = ?",
@@ -290,47 +292,3 @@ class JobRepository:
                 (utc_now(), json.dumps(problem), job_id),
             )
         return self.get(job_id)
-
-
-def _result_document(
-    outcome: dict[str, Any],
-    learned_ids: dict[str, tuple[int, str]],
-    reused: dict[str, tuple[int, str]] | None = None,
-) -> dict[str, Any]:
-    """The stored result: engine keys replaced by primitive ids and names (a learned key
-    matched to a primitive added meanwhile names that one, not learned by this job)."""
-    reused = reused or {}
-    segments = []
-    for seg in outcome["segments"]:
-        key = str(seg["primitive_key"])
-        learned = bool(seg["learned"])
-        if key in learned_ids:
-            primitive_id, name = learned_ids[key]
-        elif key in reused:
-            (primitive_id, name), learned = reused[key], False
-        else:
-            primitive_id, name = (int(key) if key.isdigit() else None), seg["primitive_name"]
-        segments.append(
-            {
-                "start": int(seg["start"]),
-                "end": int(seg["end"]),
-                "t_start": float(seg["t_start"]),
-                "t_end": float(seg["t_end"]),
-                "primitive_id": primitive_id,
-                "primitive_name": name,
-                "learned": learned,
-                "score": seg["score"],
-                "tau": seg["tau"],
-                "goal": list(seg["goal"]),
-            }
-        )
-    return {
-        "segments": segments,
-        "learned_primitives": [primitive_id for primitive_id, _ in learned_ids.values()],
-        "n_samples": int(outcome["n_samples"]),
-        "sample_rate": float(outcome["sample_rate"]),
-        "t0_ns": outcome.get("t0_ns"),
-        "warnings": list(outcome.get("warnings", [])),
-        "parts": outcome.get("parts", []),
-        "gaps": outcome.get("gaps", []),
-    }

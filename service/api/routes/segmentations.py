@@ -38,6 +38,7 @@ from service.jobs.options import (
     MAX_SECONDS,
     READER_CHOICES,
     OptionError,
+    confidence_option,
     segment_window,
     stored_reader,
 )
@@ -82,6 +83,14 @@ async def create_segmentation(
         float | None,
         Form(gt=0, le=MAX_SECONDS, description="Longest piece, seconds (default: the engine's)"),
     ] = None,
+    min_confidence: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=1,
+            description="Mark segments whose confidence is below it uncertain (0 to 1)",
+        ),
+    ] = None,
     callback_url: Annotated[
         str | None, Form(description="http(s) URL POSTed the job, signed, when it ends")
     ] = None,
@@ -102,6 +111,7 @@ async def create_segmentation(
     await check_callback_target(callback, runner.callbacks.policy)
     try:
         window = segment_window(min_duration, max_duration)
+        labels = confidence_option(min_confidence)
     except OptionError as exc:
         raise option_error(exc) from exc
     segment = SegmentOptions(
@@ -110,6 +120,7 @@ async def create_segmentation(
         learn=(method == "dmp") if learn is None else learn,
         threshold=threshold,
         **window,
+        **labels,
     )
     segment_fields = {
         "method": segment.method,
@@ -117,6 +128,7 @@ async def create_segmentation(
         "learn": segment.learn,
         "threshold": segment.threshold,
         **window,
+        **labels,
     }
     data = await read_upload(file, "file") if file is not None else None
     if data is not None:
@@ -263,13 +275,34 @@ def list_segmentations(
     },
 )
 def get_segments_csv(id: str, store: StoreDep) -> Response:
-    """``start,end,t_start,t_end,primitive_id,primitive_name,learned,score,tau`` per segment."""
+    """One row per segment: ``start,end,t_start,t_end,primitive_id,primitive_name,learned,
+    score,tau``, then ``confidence,runner_up_id,runner_up_name,margin,margin_new,uncertain``
+    and ``run`` (the index of its run in ``runs.csv``)."""
     job = store.jobs.get(id)
-    text = results.segments_csv(results.finished_result(job))
+    return _csv(results.segments_csv(results.finished_result(job)), f"{id}.segments.csv")
+
+
+@router.get(
+    "/{id}/runs.csv",
+    summary="A finished job's runs as CSV",
+    response_class=Response,
+    responses={
+        200: {"content": {"text/csv": {}}, "description": "One row per run"},
+        **problem_responses(404, 409),
+    },
+)
+def get_runs_csv(id: str, store: StoreDep) -> Response:
+    """One row per run of consecutive segments of one primitive: ``run,start,end,t_start,
+    t_end,primitive_id,primitive_name,learned,first,count``."""
+    job = store.jobs.get(id)
+    return _csv(results.runs_csv(results.finished_result(job)), f"{id}.runs.csv")
+
+
+def _csv(text: str, filename: str) -> Response:
     return Response(
         text,
         media_type="text/csv; charset=utf-8",
-        headers={"Content-Disposition": f'attachment; filename="{id}.segments.csv"'},
+        headers={"Content-Disposition": f'attachment; filename="{filename}"'},
     )
 
 
