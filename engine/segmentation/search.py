@@ -62,7 +62,8 @@ NEW_MIN_EXTENT = 0.5
 #: library (``explained``): without the limit a new movement swallowed a well-fitted
 #: neighbour (one piece instead of two saves a penalty and a cut).
 EXPLAINED_SHARE = 0.75
-NEW_LEVEL = "borrowed"
+#: Relative noise of a new piece's valuation when the library has none to lend.
+DEFAULT_NEW_NOISE = 3e-3
 NEW_PRIOR_SHARE = 0.0
 #: Samples a cut may move from its candidate point when cuts are refined, in seconds.
 REFINE_RADIUS = 0.15
@@ -176,18 +177,18 @@ def global_search(
         if allow_new:
             a = int(nodes[i])
             ext = piece_extent(matcher.y[a : int(nodes[js[-1]]) + 1])[nodes[js] - a]
-            if NEW_LEVEL == "median" and params.new_noise is not None:
-                # the noise a learned primitive gets (the library's median), misfit at
-                # the threshold
-                eff = np.maximum(ext, NEW_MIN_EXTENT * matcher.scale) / matcher.scale
-                level = -0.5 * np.mean(np.log(2 * np.pi * params.new_noise)) - np.log(eff)
-            else:
-                # same noise level as the best primitive, its calibrated misfit at the
-                # threshold (the level leaves out what the priors cost the primitive)
-                level = pm.level[m, np.arange(js.shape[0])] + params.threshold * (
-                    matcher.calibration[m] - 1.0
-                )
-                level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
+            # the noise a learned primitive gets (the library's median), misfit at the
+            # threshold: where no primitive may explain the piece at all
+            eff = np.maximum(ext, NEW_MIN_EXTENT * matcher.scale) / matcher.scale
+            noise = params.new_noise if params.new_noise is not None else DEFAULT_NEW_NOISE
+            median = -0.5 * np.mean(np.log(2 * np.pi * np.asarray(noise))) - np.log(eff)
+            # else: the same noise level as the best primitive, its calibrated misfit at
+            # the threshold (the level leaves out what the priors cost the primitive)
+            level = pm.level[m, np.arange(js.shape[0])] + params.threshold * (
+                matcher.calibration[m] - 1.0
+            )
+            level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
+            level = np.where(np.isfinite(level), level, median)
             new_val = (
                 dur * (level + params.threshold)
                 - params.new_penalty

@@ -19,7 +19,7 @@ import numpy as np
 from engine.errors import EngineError
 from engine.matching.priors import match_prior
 from engine.matching.rhythmic import MIN_CYCLES
-from engine.matching.scoring import R_HI
+from engine.matching.scoring import R_HI, R_LO
 from engine.primitives.primitive import Primitive
 from engine.segmentation.result import DEFAULT_WINDOW, SegmentOptions
 
@@ -87,6 +87,12 @@ def segment_window(library: Sequence[Primitive], options: SegmentOptions) -> Win
         r_lo = min(match_prior(p).duration_range()[0] for p in rhythmic) * MIN_CYCLES
         lo = min(lo, r_lo) if discrete else r_lo
         hi = max([hi if discrete else 0.0] + [_rhythmic_longest(p) for p in rhythmic])
+    if options.learn and options.method == "dmp":
+        # a new movement may last as long as the paper's longest, whatever the library,
+        # and the primitive learned from it must be able to fit it
+        hi = max(hi, DEFAULT_WINDOW[1])
+        if durations is not None:
+            durations = (durations[0], max(durations[1], hi / R_LO))
     if options.min_duration is not None:
         lo = options.min_duration
         durations = None

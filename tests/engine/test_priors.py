@@ -72,13 +72,16 @@ def test_a_primitive_without_demonstrations_gets_the_single_spread():
 
 
 def test_the_window_follows_the_library():
-    """A library of slow movements widens the window; an empty one keeps the default."""
+    """A library of slow movements widens the window, one of quick ones narrows it (to the
+    paper's 3 s at most when learning); an empty one keeps the default."""
     slow = engine.train_primitive(_reaches(+1.0, (3.6, 4.0, 4.4)), DT, name="slow")
     fast = engine.train_primitive(_reaches(+1.0, (0.45, 0.5, 0.55)), DT, name="fast")
-    opts = engine.SegmentOptions()
+    opts = engine.SegmentOptions(learn=False)
     w_slow, w_fast = segment_window([slow], opts), segment_window([fast], opts)
     assert w_slow.longest > 6.0 and w_fast.longest < 1.5
     assert w_fast.shortest < 0.3
+    # with learning on a new movement may still last as long as the paper's 3 s
+    assert segment_window([fast], engine.SegmentOptions()).longest == DEFAULT_WINDOW[1]
     empty = segment_window([], opts)
     assert (empty.shortest, empty.longest) == DEFAULT_WINDOW
     assert candidate_smoothing([slow], opts) > candidate_smoothing([fast], opts)

@@ -155,12 +155,7 @@ def test_dtw_method_runs_and_covers(drawing_library, paper_sequence):
 
 #: Held-out cases the engine gets wrong today, with what goes wrong; strict, so a fix
 #: shows up as an XPASS failure and the mark is removed.
-LEARN_FAILS = {
-    0: "semicircle-lt twice in a row, missing: learned as one primitive over both (cut lost)",
-    2: "squiggle-v twice in a row before the missing squiggle-long: the cut between the two "
-    "squiggle-v lands 0.13 s late",
-    8: "semicircle-up twice in a row, missing: learned as one primitive over both (cut lost)",
-}
+LEARN_FAILS: dict[int, str] = {}
 
 
 @pytest.mark.parametrize(
