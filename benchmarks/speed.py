@@ -16,7 +16,7 @@ Sections:
     of :mod:`benchmarks.table2` (seed 0, 10 drawing primitives) and on the 3D coffee
     sequences of :mod:`fixtures.kitchen` (60 Hz, 7 primitives): samples per second =
     samples / seconds over all sequences. *Steady* keeps the engine's memos warm (stack
-    entries of :func:`engine.matching.matcher.cached_entry`, factor tables and stacked
+    entries of :func:`engine.matching.entries.cached_entry`, factor tables and stacked
     libraries of :mod:`engine.matching.bank_stack`, the shared transitions and basis
     activations of :mod:`engine.matching.response`), as a service worker with a fixed
     library sees them; *cold* clears all of them before every sequence
@@ -63,7 +63,7 @@ import numpy as np
 
 import engine
 import engine.matching.bank_stack
-import engine.matching.matcher
+import engine.matching.entries
 import engine.matching.response
 from benchmarks.speed_dtw import dtaidistance_backend, dtw_pairs, nodes_of, sequential_match
 from benchmarks.speed_memory import MEMORY_DT, kitchen_library
@@ -106,7 +106,7 @@ def engine_memos() -> list:
     shared transitions and basis activations.
     """
     return [
-        engine.matching.matcher._entries,
+        engine.matching.entries._entries,
         engine.matching.bank_stack._factors,
         engine.matching.bank_stack._stacks,
         engine.matching.response._transitions,
@@ -350,7 +350,7 @@ def run_scaling(args, seqs, report) -> None:
     cold = [_per_recording(full[:k], recs, dt, args, cold=True) for k in LIBRARY_SIZES]
     out["library"] = _scaling_table(
         f"library size ({len(recs)} recordings; the stack-entry memo holds "
-        f"{engine.matching.matcher.ENTRY_CACHE_SIZE} primitives, so larger libraries run cold)",
+        f"{engine.matching.entries.ENTRY_CACHE_SIZE} primitives, so larger libraries run cold)",
         "primitives",
         LIBRARY_SIZES,
         {"steady": steady, "cold": cold},

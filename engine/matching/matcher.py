@@ -7,19 +7,16 @@ piece with its score, ``tau`` and ``(g, p0, v0)``.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from engine.kinematics import smoothed_velocity
-from engine.matching import scoring
-from engine.matching.bank_stack import BankStack, StackEntry, stack_entry
-from engine.matching.memo import Memo
+from engine.matching.bank_stack import BankStack, StackEntry
+from engine.matching.entries import cached_entry
+from engine.matching.matches import FitsView, PieceMatches
 from engine.matching.priors import MatchPrior, duration_costs, match_prior
-from engine.matching.response import response_bank
 from engine.matching.rhythmic import PHASES, RhythmicStack, period_grid
 from engine.matching.scoring import (
     StackFits,
@@ -37,123 +34,9 @@ FloatArray = NDArray[np.float64]
 #: belongs to the previous piece).
 PHASE_OFFSETS: tuple[float, ...] = (0.0, 0.07, 0.14, 0.21)
 
-
-@dataclass(frozen=True)
-class PieceMatches:
-    """Scores of every primitive for pieces ``y[start : end + 1]``.
-
-    Attributes
-    ----------
-    start : int
-    ends : ndarray of int, shape (n_ends,)
-        Last sample of each piece (inclusive).
-    score : ndarray, shape (n_primitives, n_ends)
-    tau : ndarray, shape (n_primitives, n_ends)
-    best_theta : ndarray, shape (n_ends, n_dof, 3)
-        ``(g, p0, v0)`` of the best primitive of each end (the one :meth:`best` names):
-        the only fits the searches use, so the matcher keeps no other (its cache holds
-        every piece start of a recording).
-    misfit : ndarray, shape (n_primitives, n_ends)
-        Reduced chi-square of each fit (see :class:`engine.matching.scoring.PieceFits`).
-    phase0 : ndarray, shape (n_primitives, n_ends)
-    level : ndarray, shape (n_primitives, n_ends)
-        The noise level of each fit: ``score`` without its misfit and without what the
-        duration and goal-offset priors (:mod:`engine.matching.priors`) took off it (the
-        score a perfect fit would get).
-
-    ``misfit`` is calibrated: the reduced chi-square divided by the primitive's
-    calibration (:attr:`engine.Demonstrations.calibration`, how much worse it fits held-out
-    demonstrations than its own), so that one novelty threshold serves every primitive.
-    """
-
-    start: int
-    ends: NDArray[np.int64]
-    score: FloatArray
-    tau: FloatArray
-    best_theta: FloatArray
-    misfit: FloatArray
-    phase0: FloatArray
-    level: FloatArray
-
-    def best(self) -> tuple[NDArray[np.int64], FloatArray]:
-        """Index of the best primitive per end and its score."""
-        if self.score.shape[0] == 0:
-            return (
-                np.zeros(self.ends.shape[0], dtype=np.int64),
-                np.full(self.ends.shape[0], -np.inf),
-            )
-        m = np.argmax(self.score, axis=0)
-        return m, self.score[m, np.arange(self.ends.shape[0])]
-
-
-@dataclass(frozen=True)
-class FitsView:
-    """Scores, ``tau`` and ``(g, p0, v0)`` of one primitive for several ends."""
-
-    score: FloatArray
-    tau: FloatArray
-    theta: FloatArray
-    misfit: FloatArray
-    phase0: FloatArray
-    prior: FloatArray
-    level: FloatArray
-
-
 #: Most stacks of primitives learned in one run kept built (about 5-10 MB each); the
 #: others are rebuilt from their primitive when a request needs them again.
 LEARNED_STACKS_KEPT = 4
-
-#: Most primitives whose stack entries are kept between segmentations (about 4-10 MB each
-#: on the default 2D grid): a library used for many recordings is simulated once.
-ENTRY_CACHE_SIZE = 64
-_entries: Memo[StackEntry] = Memo(ENTRY_CACHE_SIZE)
-
-
-def _entry_key(primitive: Primitive) -> bytes:
-    """Digest of what a primitive's responses depend on besides the grid."""
-    h = hashlib.blake2b(digest_size=20)
-    for a in (primitive.weights, primitive.delta_g, primitive.scaled):
-        h.update(f"{a.dtype.str}{a.shape}".encode())
-        h.update(np.ascontiguousarray(a).tobytes())
-    params = (primitive.alpha_x, primitive.alpha_z, primitive.beta_z, primitive.n_basis)
-    h.update(repr(params).encode())
-    return h.digest()
-
-
-def cached_entry(
-    primitive: Primitive,
-    taus: FloatArray,
-    n_steps: int,
-    dt: float,
-    phase0: FloatArray,
-    *,
-    cache: bool = True,
-) -> StackEntry:
-    """The :class:`~engine.matching.bank_stack.StackEntry` of ``primitive`` on a grid, memoised.
-
-    Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
-    so an edited primitive never reuses a stale entry. With ``cache=False`` (a primitive
-    learned in this run, unlikely to recur) nothing is kept and the entry has no key, so
-    neither its factor tables nor stacks holding it are memoised either.
-    """
-    # the admissible windows follow the coverage limits at their current values
-    r_lo, r_hi = scoring.R_LO, scoring.R_HI
-    grid = hashlib.blake2b(digest_size=20)
-    for a in (taus, phase0):
-        grid.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    grid.update(repr((n_steps, float(dt), primitive.alpha_z, primitive.beta_z)).encode())
-    grid.update(repr((r_lo, r_hi)).encode())
-    key = hashlib.blake2b(_entry_key(primitive) + grid.digest(), digest_size=20).digest()
-    if not cache:
-        bank = response_bank(primitive, taus, n_steps, dt, phase0)
-        return stack_entry(bank, r_lo, r_hi, grid=grid.digest())
-    hit = _entries.get(key)
-    if hit is not None:
-        return hit
-    bank = response_bank(primitive, taus, n_steps, dt, phase0)
-    entry = stack_entry(bank, r_lo, r_hi, key=key, grid=grid.digest())
-    _entries.put(key, entry)
-    return entry
 
 
 def _calibrated(

@@ -28,7 +28,7 @@ from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
 from engine.segmentation.confidence import piece_confidence
 from engine.segmentation.cut_prior import cut_costs, snap_to_dips, stopped_at
 from engine.segmentation.dtw import dtw_segment
-from engine.segmentation.recognition import recognise
+from engine.segmentation.repeats import first_repetition
 from engine.segmentation.rests import merge_rests
 from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
 from engine.segmentation.search import (
@@ -66,12 +66,8 @@ OVERLAP_SHARE = 0.4
 #: 0.6 starts to refuse real new movements.
 VERIFY_MISFIT: float | None = 1.0
 #: Look for a new movement performed twice in a row inside a new piece
-#: (:func:`_first_repetition`).
+#: (:func:`engine.segmentation.repeats.first_repetition`).
 SPLIT_REPEATS = True
-#: Two repetitions last within this ratio of each other ...
-REPEAT_RATIO = 1.6
-#: ... and the second fits the primitive learned from the first with at most this misfit.
-REPEAT_MISFIT = 0.6
 #: Still stretches join the neighbouring segment (:mod:`engine.segmentation.rests`).
 MERGE_RESTS = True
 #: A primitive learned in the run may not take a piece that the given library fits with
@@ -343,52 +339,12 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
             break  # what was learned from it did not take it: it stays unexplained
         proposed.add((first.start, first.end))
         if SPLIT_REPEATS:
-            first = _first_repetition(matcher, nodes, first, params, options)
+            first = first_repetition(matcher, nodes, first, params, n_basis=options.n_basis)
         learned += 1
         learn(first)
         if progress:
             progress(0.5)
     return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs)
-
-
-def _first_repetition(
-    matcher: LibraryMatcher, nodes: NDArray[np.int64], piece: Piece, params: SearchParams, options
-) -> Piece:
-    """The first occurrence, when a new piece holds the same new movement twice.
-
-    A new movement performed twice in a row is cheaper as one new piece than as two (the
-    second would pay a new piece's price again), so the search may return both as one.
-    For every inner node splitting the piece into two parts of similar duration (within
-    :data:`REPEAT_RATIO`), a primitive is learned from the first part; if it recognises
-    the second with a misfit of at most :data:`REPEAT_MISFIT`
-    (:func:`engine.segmentation.recognition.recognise`), the first part is the piece to
-    learn. Of several such nodes the one whose
-    second part is recognised with the smallest misfit wins.
-    """
-    a, b = int(piece.start), int(piece.end)
-    inner = nodes[(nodes - a >= params.min_len - 1) & (b - nodes >= params.min_len - 1)]
-    y, dt = matcher.y, params.dt
-    noise = params.new_noise
-    best: tuple[float, int] | None = None
-    for m in inner:
-        m = int(m)
-        first_len, second_len = m - a, b - m
-        if max(first_len, second_len) > REPEAT_RATIO * min(first_len, second_len):
-            continue
-        cand = learn_primitive(
-            y[a : m + 1],
-            dt,
-            name="candidate",
-            key="candidate",
-            noise=noise,
-            n_basis=options.n_basis,
-        )
-        found = recognise(y[m : b + 1], dt, [cand], threshold=-0.5 * REPEAT_MISFIT)
-        if found is not None and (best is None or found.misfit < best[0]):
-            best = (found.misfit, m)
-    if best is None:
-        return piece
-    return replace(piece, end=best[1])
 
 
 def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:

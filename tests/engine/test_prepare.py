@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import engine
-from engine.matching import bank_stack, matcher
+from engine.matching import bank_stack, entries
 from fixtures import drawing
 from fixtures.sequences import make_sequence
 
@@ -19,13 +19,13 @@ def library():
 
 
 def _clear() -> None:
-    matcher._entries.clear()
+    entries._entries.clear()
     bank_stack._factors.clear()
     bank_stack._stacks.clear()
 
 
 def _memo_sizes() -> tuple[int, int, int]:
-    return len(matcher._entries), len(bank_stack._factors), len(bank_stack._stacks)
+    return len(entries._entries), len(bank_stack._factors), len(bank_stack._stacks)
 
 
 @pytest.mark.parametrize("search", ["global", "greedy"])

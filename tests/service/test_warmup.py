@@ -26,10 +26,10 @@ pytestmark = pytest.mark.anyio
 
 def memo_counts(pause: float = 0.0) -> tuple[int, int]:
     """Worker task: this worker's pid and how many primitives' tables its engine holds."""
-    from engine.matching import matcher
+    from engine.matching import entries
 
     time.sleep(pause)
-    return os.getpid(), len(matcher._entries)
+    return os.getpid(), len(entries._entries)
 
 
 @pytest.fixture
