@@ -28,14 +28,14 @@ SEEDS = "10-15"
 SEQUENCES = 10
 #: (variant, row) -> (sequences correct of 60, cuts %, labels %), measured.
 MEASURED: dict[tuple[str, str], tuple[int, float, float]] = {
-    ("paper", "DMP complete (learn off)"): (58, 100.0, 99.7),
-    ("paper", "DMP incomplete"): (39, 98.0, 91.3),
-    ("coarticulated", "DMP complete (learn off)"): (51, 97.0, 98.3),
-    ("coarticulated", "DMP incomplete"): (21, 85.3, 79.0),
+    ("paper", "DMP complete (learn off)"): (60, 100.0, 100.0),
+    ("paper", "DMP incomplete"): (47, 97.7, 94.0),
+    ("coarticulated", "DMP complete (learn off)"): (51, 97.0, 98.7),
+    ("coarticulated", "DMP incomplete"): (23, 84.0, 81.7),
 }
 #: Primitives learned on the complete library with learning on (false novelty), measured:
-#: 1 paper-style + 2 co-articulated.
-MEASURED_LEARNED = 3
+#: 1 paper-style + 1 co-articulated.
+MEASURED_LEARNED = 2
 MARGIN_SEQUENCES = 3
 MARGIN_POINTS = 2.0
 MARGIN_LEARNED = 2
