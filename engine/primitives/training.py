@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from engine.errors import InvalidTrajectoryError
 from engine.kinematics import smoothed_velocity
+from engine.primitives.alignment import align_demonstrations
 from engine.primitives.calibration import copy_groups, held_out_residual
 from engine.primitives.dmp import (
     ALPHA_X,
@@ -29,6 +30,9 @@ FloatArray = NDArray[np.float64]
 #: Measure the noise on demonstrations left out of the fit (see
 #: :mod:`engine.primitives.calibration`); ``False``: in-sample, as the paper's EM.
 CROSS_VALIDATE = True
+#: Warp the demonstrations onto their common phase before their weights are fitted
+#: (:mod:`engine.primitives.alignment`).
+ALIGN = False
 #: Smallest relative noise variance a primitive may carry.
 MIN_NOISE = 1e-8
 
@@ -178,7 +182,8 @@ def train_primitive(
         if repetitions[template_index] == 0:
             before = 0
         demos, template_index = units.pieces, min(before, len(units.pieces) - 1)
-    fit = fit_weights(demos, dt, n_basis=n_basis)
+    fitted = align_demonstrations(demos) if ALIGN else demos
+    fit = fit_weights(fitted, dt, n_basis=n_basis)
     prim = Primitive(
         name=name,
         weights=fit.weights,
