@@ -65,19 +65,25 @@ def local_server(directory: Path, workers: int = 1) -> Iterator[str]:
             stop(process, timeout=30)
 
 
-def csv_text(times: np.ndarray, positions: np.ndarray) -> str:
-    """A ``t,x,y,z`` table: times in seconds, positions in metres.
+def csv_text(
+    times: np.ndarray, positions: np.ndarray, columns: Sequence[str] = ("x", "y", "z")
+) -> str:
+    """A ``t,<columns>`` table (``t,x,y,z`` by default): times in seconds, positions in metres.
 
     Parameters
     ----------
     times : ndarray, shape (n,)
-    positions : ndarray, shape (n, 3)
+    positions : ndarray, shape (n, len(columns))
+    columns : sequence of str
+        The header of the position columns.
     """
+    if positions.ndim != 2 or positions.shape[1] != len(columns):
+        raise ValueError(f"positions of shape {positions.shape} for columns {tuple(columns)}")
     rows = [
-        f"{t:.9f},{p[0]:.10g},{p[1]:.10g},{p[2]:.10g}"
+        f"{t:.9f}," + ",".join(f"{v:.10g}" for v in p)
         for t, p in zip(times, positions, strict=True)
     ]
-    return "t,x,y,z\n" + "\n".join(rows) + "\n"
+    return ",".join(("t", *columns)) + "\n" + "\n".join(rows) + "\n"
 
 
 def piece_files(task: Task, fold: int, label: str, folder: Path) -> list[tuple[Path, float]]:
@@ -96,6 +102,16 @@ def piece_files(task: Task, fold: int, label: str, folder: Path) -> list[tuple[P
     return out
 
 
+def upload_primitive(
+    client: Client, library: str, name: str, paths: Sequence[Path]
+) -> dict[str, Any]:
+    """Train primitive ``name`` of ``library`` from demonstration CSV files; its document."""
+    upload = [("demonstrations", (p.name, p.read_bytes(), "text/csv")) for p in paths]
+    return client.request(
+        "POST", f"/libraries/{library}/primitives", files=upload, data={"name": name}
+    ).json()
+
+
 def build_library(
     client: Client, name: str, task: Task, fold: int, labels: Sequence[str], folder: Path
 ) -> list[dict[str, Any]]:
@@ -104,10 +120,7 @@ def build_library(
     notes = []
     for label in labels:
         files = piece_files(task, fold, label, folder)
-        upload = [("demonstrations", (p.name, p.read_bytes(), "text/csv")) for p, _ in files]
-        doc = client.request(
-            "POST", f"/libraries/{name}/primitives", files=upload, data={"name": label}
-        ).json()
+        doc = upload_primitive(client, name, label, [p for p, _ in files])
         params = doc["parameters"]
         notes.append(
             {
