@@ -33,21 +33,25 @@ _TIME = {
     "type": "object",
     "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}},
 }
+#: What a segment and a run message share: the samples and times they span, their primitive.
+_SPAN: dict[str, Any] = {
+    "index": {"type": "integer"},
+    "start": {"type": "integer", "description": "first sample"},
+    "end": {"type": "integer", "description": "one past the last sample"},
+    "t_start": {"type": "number", "description": "seconds from sample 0"},
+    "t_end": {"type": "number", "description": "seconds from sample 0"},
+    "start_time": _TIME,
+    "end_time": _TIME,
+    "primitive_id": {"type": ["integer", "null"]},
+    "primitive_name": {"type": "string"},
+    "learned": {"type": "boolean"},
+}
 SEGMENT_SCHEMA: dict[str, Any] = {
     "title": "dmpseg.Segment",
     "description": "One segment of a dmpseg segmentation: samples [start, end)",
     "type": "object",
     "properties": {
-        "index": {"type": "integer"},
-        "start": {"type": "integer", "description": "first sample"},
-        "end": {"type": "integer", "description": "one past the last sample"},
-        "t_start": {"type": "number", "description": "seconds from sample 0"},
-        "t_end": {"type": "number", "description": "seconds from sample 0"},
-        "start_time": _TIME,
-        "end_time": _TIME,
-        "primitive_id": {"type": ["integer", "null"]},
-        "primitive_name": {"type": "string"},
-        "learned": {"type": "boolean"},
+        **_SPAN,
         "score": {"type": ["number", "null"]},
         "tau": {"type": ["number", "null"]},
         "amplitude": {
@@ -90,16 +94,7 @@ RUN_SCHEMA: dict[str, Any] = {
     "description": "Consecutive segments of one primitive: samples [start, end)",
     "type": "object",
     "properties": {
-        "index": {"type": "integer"},
-        "start": {"type": "integer", "description": "first sample"},
-        "end": {"type": "integer", "description": "one past the last sample"},
-        "t_start": {"type": "number", "description": "seconds from sample 0"},
-        "t_end": {"type": "number", "description": "seconds from sample 0"},
-        "start_time": _TIME,
-        "end_time": _TIME,
-        "primitive_id": {"type": ["integer", "null"]},
-        "primitive_name": {"type": "string"},
-        "learned": {"type": "boolean"},
+        **_SPAN,
         "first": {"type": "integer", "description": "index of its first segment"},
         "count": {"type": "integer", "description": "segments in the run"},
         "library": {"type": "string"},
