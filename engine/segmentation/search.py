@@ -49,7 +49,9 @@ NEW = -1
 PENALTY = 1.0
 #: Default novelty threshold on the fit ``-misfit / 2`` (a reduced chi-square of 1.3).
 THRESHOLD = -0.8
-NEW_PENALTY = 1.0
+#: Price of a new piece beyond a library piece's (score-seconds); 0.9 chosen on seeds 0-9,
+#: see docs/decisions.md (search.py, the price of a new piece).
+NEW_PENALTY = 0.9
 #: Extra cost of a new piece that follows another new piece, in score-seconds.
 NEW_AFTER_NEW = 3.0
 BASELINE = 0.5
