@@ -7,7 +7,10 @@ reads. Progress is not written to SQLite while a job runs (it becomes 1 when it 
 The channel belongs to the executor: the local pool uses a ``Manager().Queue()``
 (:class:`ManagerChannel`), the Dask executor a ``distributed.Queue`` on the scheduler
 (:class:`service.jobs.dask_executor.DaskQueueChannel`). A channel's ``sender`` is the
-picklable part that travels to workers inside a :class:`ProgressReporter`.
+picklable part that travels to workers inside a :class:`ProgressReporter`. The manager
+queue's sender (:class:`ManagerSender`) is rebuilt once per worker process and reused
+by the jobs after the first: a proxy unpickled afresh for each job opened two extra
+authenticated connections to the manager (its reference count up, then down).
 """
 
 from __future__ import annotations
@@ -58,17 +61,59 @@ class ProgressChannel(Protocol):
         ...
 
 
+#: Queue proxies this process rebuilt from a pickled :class:`ManagerSender`, by manager
+#: address and queue id; kept for the life of the process (one per server's manager).
+_rebuilt: dict[tuple[Any, str], Any] = {}
+_rebuilt_lock = threading.Lock()
+
+
+def _rebuilt_proxy(rebuild: Any, args: tuple[Any, ...]) -> Any:
+    """The queue proxy ``rebuild(*args)`` makes, made once per process and then reused."""
+    token = args[1]
+    key = (token.address, token.id)
+    with _rebuilt_lock:
+        proxy = _rebuilt.get(key)
+        if proxy is None:
+            proxy = _rebuilt[key] = rebuild(*args)
+    return proxy
+
+
+def _manager_sender(rebuild: Any, args: tuple[Any, ...]) -> ManagerSender:
+    return ManagerSender(_rebuilt_proxy(rebuild, args))
+
+
+class ManagerSender:
+    """The sender of a :class:`ManagerChannel`: its queue proxy, rebuilt once per process.
+
+    Pickled, it carries what the proxy pickles to (the manager's address and the queue's
+    id); unpickled in a process that already has that proxy, it uses it, with the
+    connection that proxy's first send opened.
+    """
+
+    def __init__(self, proxy: Any) -> None:
+        self._proxy = proxy
+
+    def put(self, item: tuple[str, float]) -> Any:
+        """Send one progress pair."""
+        return self._proxy.put(item)
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        rebuild, args = self._proxy.__reduce__()
+        return _manager_sender, (rebuild, args)
+
+
 class ManagerChannel:
     """A ``multiprocessing`` manager process holding one queue (local workers)."""
 
     def __init__(self) -> None:
         self._manager: SyncManager = multiprocessing.get_context("spawn").Manager()
         self._queue: Any = self._manager.Queue()
+        self._sender = ManagerSender(self._queue)
 
     @property
     def sender(self) -> ProgressSender:
-        """The queue proxy; it pickles into spawned workers."""
-        return self._queue
+        """The queue's sender; it pickles into spawned workers (see :class:`ManagerSender`)."""
+        return self._sender
 
     def get(self) -> tuple[str, float]:
         """The next pair."""

@@ -1,5 +1,6 @@
 """Warm workers: the real pool warmed for the libraries in use at start, after a library
-changed and after a respawn; what is in use; progress sends throttled in time."""
+changed and after a respawn; what is in use; progress sends throttled in time, through
+a queue proxy each worker rebuilds once."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import pytest
 
 from engine.primitives.primitive import Primitive
 from service.jobs.pool import WorkerPool
-from service.jobs.progress import ProgressReporter
+from service.jobs.progress import ProgressHub, ProgressReporter
 from service.jobs.warmup import Target, Warmer, targets_in_use
 from service.store import Store
 from tests.service.test_pool import always_crash, sleep_and_mark, square
@@ -207,3 +208,30 @@ def test_progress_of_a_long_job_is_sent_at_most_every_interval() -> None:
         time.sleep(0.03)
     sent = [fraction for _, fraction in sender.items]
     assert sent[0] == 0.0 and 2 <= len(sent) <= 4 and sent == sorted(sent)
+
+
+def report_twice(reporter: ProgressReporter) -> int:
+    """Worker task: report a start and an end; how many queue proxies this process rebuilt."""
+    from service.jobs import progress
+
+    reporter(0.0)
+    reporter(1.0)
+    return len(progress._rebuilt)
+
+
+async def test_a_worker_rebuilds_the_progress_queue_once_for_all_its_jobs() -> None:
+    """Three jobs' reporters on one worker: every report arrives, and the worker rebuilt
+    the manager queue's proxy once (not once per job, each time with new connections)."""
+    pool = WorkerPool(1)
+    hub = ProgressHub()
+    hub.start(pool.progress_channel())
+    try:
+        rebuilt = [await pool.run(report_twice, hub.reporter(f"job-{i}")) for i in range(3)]
+        assert rebuilt == [1, 1, 1]
+        deadline = time.monotonic() + 10
+        while any(hub.get(f"job-{i}") != 1.0 for i in range(3)):
+            assert time.monotonic() < deadline
+            await asyncio.sleep(0.02)
+    finally:
+        hub.stop()
+        pool.shutdown()
