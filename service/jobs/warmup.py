@@ -19,9 +19,9 @@ During the first warm-up the API process loads the kernels too (in a thread), fo
 :mod:`service.jobs.learned`.
 
 *In use* means the grids of the last :data:`RECENT_JOBS` succeeded DMP jobs (library,
-sample rate, search, duration window), most recent first, then the libraries without
-such jobs at their primitives' sample rate with the default options, at most
-:data:`MAX_TARGETS` of them.
+sample rate, search, learning on or off, duration window), most recent first, then the
+libraries without such jobs at their primitives' sample rate with the default options,
+at most :data:`MAX_TARGETS` of them.
 """
 
 from __future__ import annotations
@@ -49,8 +49,9 @@ MAX_TARGETS = 2
 RECENT_JOBS = 50
 #: Longest wait for one warm-up on every worker (a cold numba cache compiles ~7 s).
 WARM_TIMEOUT_S = 180.0
-#: The fields of a job's segment options that decide the tables' grid.
-GRID_FIELDS = ("method", "search", "min_duration", "max_duration")
+#: The fields of a job's segment options that decide the tables' grid: ``learn`` too, as
+#: a DMP run that learns widens the window of durations (``engine.segment_window``).
+GRID_FIELDS = ("method", "search", "learn", "min_duration", "max_duration")
 
 _kernels_loaded = False
 

@@ -167,17 +167,40 @@ def test_recent_job_grids_come_first_then_libraries_without_jobs(
     _succeeded_job(store, "c", 25.0, {"method": "dtw"})
     found = targets_in_use(store, limit=5)
     window = (("min_duration", None), ("max_duration", None))  # the library's own window
-    greedy = (("method", "dmp"), ("search", "greedy"), *window)
+    greedy = (("method", "dmp"), ("search", "greedy"), ("learn", False), *window)
     assert found[0] == Target("b", 2, 1 / 50.0, greedy)
     assert {t.library for t in found[1:]} == {"a", "c"}
-    defaults = (("method", "dmp"), ("search", "global"), *window)
+    defaults = (("method", "dmp"), ("search", "global"), ("learn", True), *window)
     assert all(t.dt == 0.02 and t.options == defaults for t in found[1:])
     assert len(targets_in_use(store)) == 2
     before = targets_in_use(store, limit=5)
-    _succeeded_job(store, "a", 50.0, {"learn": False})  # a's own rate, default options
+    _succeeded_job(store, "a", 50.0, {"learn": True})  # a's own rate, default options
     assert {t for t in targets_in_use(store, limit=5) if t.library == "a"} == {
         t for t in before if t.library == "a"
     }
+
+
+def test_a_job_without_learning_names_its_own_grid(
+    store: Store, make_primitive: Callable[..., Primitive]
+) -> None:
+    """Learning widens a DMP run's window of durations, so the tables of a job with
+    learning off are not those of the library's default target: it names its own, and
+    the tables built for that target are the ones such a job looks up."""
+    import engine
+    from engine.matching import entries
+
+    _library(store, "a", make_primitive, 2)
+    _succeeded_job(store, "a", 50.0, {"learn": False})
+    target = targets_in_use(store, limit=5)[0]
+    assert dict(target.options)["learn"] is False
+    library = [Primitive.from_dict(p.parameters) for p in store.primitives.all("a")]
+    entries._entries.clear()
+    engine.prepare_library(library, target.dt, engine.SegmentOptions(**dict(target.options)))
+    assert len(entries._entries) == 2
+    engine.prepare_library(library, target.dt, engine.SegmentOptions(learn=False))
+    assert len(entries._entries) == 2  # found, not built again
+    engine.prepare_library(library, target.dt, engine.SegmentOptions(learn=True))
+    assert len(entries._entries) == 4  # another grid
 
 
 class Collected:
