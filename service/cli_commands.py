@@ -73,7 +73,7 @@ def segment(args: argparse.Namespace, settings: Settings, reader: dict[str, Any]
         }
         job = store.jobs.create(library.name, recording.id, options)
         job, primitives = store.jobs.start(job.id)
-        payload = [{"key": str(p.id), "parameters": p.parameters} for p in primitives]
+        payload = tasks.library_payload(primitives)
         try:
             outcome = tasks.segment_recording(
                 data,

@@ -41,7 +41,7 @@ from service.jobs.learned import learned_matcher
 from service.jobs.progress import ProgressHub
 from service.jobs.warmup import Warmer
 from service.problems import make_problem
-from service.store import NotFoundError, Store
+from service.store import JobRecord, LibraryRecord, NotFoundError, Store
 
 logger = logging.getLogger(__name__)
 
@@ -177,6 +177,10 @@ class JobRunner:
         """A job ended: its callback, if any, is in the outbox; send it now."""
         self.callbacks.wake()
 
+    def _inputs(self, job: JobRecord) -> tuple[LibraryRecord, bytes]:
+        """The job's library and recording bytes (one trip to the store's thread)."""
+        return self._store.libraries.get(job.library), self._store.recordings.data(job.recording_id)
+
     async def _run(self, job_id: str) -> None:
         store = self._store
         try:
@@ -190,9 +194,8 @@ class JobRunner:
                     make_problem(404, "library-not-found", "Library not found", str(exc)),
                 )
             return
-        library = await asyncio.to_thread(store.libraries.get, job.library)
-        data = await asyncio.to_thread(store.recordings.data, job.recording_id)
-        payload = [{"key": str(p.id), "parameters": p.parameters} for p in primitives]
+        library, data = await asyncio.to_thread(self._inputs, job)
+        payload = tasks.library_payload(primitives)
         reader = {**job.options.get("reader", {}), "max_bytes": self._max_bytes}
         options = job.options.get("segment", {})
         logger.info("job %s: segmenting against %s v%s", job_id, job.library, job.library_version)

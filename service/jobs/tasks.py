@@ -8,10 +8,12 @@ tasks, so importing the service does not load them.
 
 from __future__ import annotations
 
+import functools
+import json
 import logging
 import math
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from service.problems import make_problem, problem_from_exception
@@ -143,6 +145,44 @@ def train_from_files(
     return _guarded(work)
 
 
+#: Library primitives a worker keeps built between jobs (a few libraries' worth).
+PRIMITIVES_KEPT = 128
+
+
+def library_payload(records: Iterable[Any]) -> list[dict[str, Any]]:
+    """What a worker is sent of stored primitives (``service.store.PrimitiveRecord``):
+    ``{"key": str(id), "name", "document"}``, the model as the store holds it (JSON text)."""
+    return [{"key": str(r.id), "name": r.name, "document": r.document} for r in records]
+
+
+@functools.lru_cache(maxsize=PRIMITIVES_KEPT)
+def _stored_primitive(key: str, name: str, document: str) -> Any:
+    """The primitive of a stored document under its current name, built once per worker."""
+    from engine import Primitive
+
+    parameters = json.loads(document)
+    parameters["name"] = name
+    return Primitive.from_dict(parameters, key=key)
+
+
+def library_of(primitives: list[dict[str, Any]]) -> list[Any]:
+    """``engine.Primitive`` objects of a library payload.
+
+    An item is ``{"key", "name", "document"}`` (:func:`library_payload`; built once per
+    process for each distinct key, name and document, and then shared by the jobs, as
+    ``engine.segment`` leaves its library unchanged) or ``{"key", "parameters"}`` with
+    :meth:`engine.Primitive.to_dict` output (built each time).
+    """
+    from engine import Primitive
+
+    return [
+        _stored_primitive(p["key"], p["name"], p["document"])
+        if "document" in p
+        else Primitive.from_dict(p["parameters"], key=p["key"])
+        for p in primitives
+    ]
+
+
 def segment_recording(
     data: bytes,
     reader: dict[str, Any],
@@ -156,7 +196,8 @@ def segment_recording(
     Parameters
     ----------
     primitives : list of dict
-        ``{"key": str(id), "parameters": Primitive.to_dict()}`` per library primitive.
+        Per library primitive, ``{"key": str(id), "name", "document"}``
+        (:func:`library_payload`) or ``{"key": str(id), "parameters": Primitive.to_dict()}``.
     options : dict
         Fields of :class:`engine.SegmentOptions`.
 
@@ -165,13 +206,11 @@ def segment_recording(
     """
 
     def work() -> Outcome:
-        from engine import Primitive
         from service.ingest import read_trajectories
 
         trajectories = read_trajectories(data, build_read_options(reader))
         _check_dof(trajectories[0].n_dof, dof, "the recording")
-        library = [Primitive.from_dict(p["parameters"], key=p["key"]) for p in primitives]
-        return _segment_parts(trajectories, library, options, progress)
+        return _segment_parts(trajectories, library_of(primitives), options, progress)
 
     return _guarded(work)
 
@@ -201,8 +240,10 @@ def _segment_parts(
     notes: list[str] = []
     total = sum(parts.lengths)
     done = 0
-    shortest_s = engine.segment_window(library, segment_options).shortest
-    shortest = int(math.ceil(shortest_s * trajectories[0].sample_rate)) + 1
+    shortest_s, shortest = 0.0, 0  # a lone part is not skipped: engine.segment says why
+    if len(trajectories) > 1:
+        shortest_s = engine.segment_window(library, segment_options).shortest
+        shortest = int(math.ceil(shortest_s * trajectories[0].sample_rate)) + 1
     for index, (trajectory, offset) in enumerate(zip(trajectories, parts.offsets, strict=True)):
         if len(trajectories) > 1 and trajectory.n_samples < shortest:
             notes.append(

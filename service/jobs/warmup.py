@@ -34,7 +34,7 @@ import time
 from typing import Any, NamedTuple
 
 from service.jobs.executor import Executor
-from service.jobs.tasks import Outcome, _guarded
+from service.jobs.tasks import Outcome, _guarded, library_of, library_payload
 from service.store import Store
 
 logger = logging.getLogger(__name__)
@@ -60,7 +60,8 @@ def warm_worker(targets: list[dict[str, Any]]) -> Outcome:
     """Worker task: load the kernels once per process, then build each target's tables.
 
     Each target is ``{"library", "version", "dt", "options", "primitives"}`` with
-    ``primitives`` as the job runner sends them (``[{"key", "parameters"}]``). Targets
+    ``primitives`` as the job runner sends them (:func:`~service.jobs.tasks.library_payload`;
+    the primitives built here are the ones this worker's jobs then use). Targets
     are prepared in order, so the last one is the most recently used in the memos.
     """
 
@@ -76,10 +77,7 @@ def warm_worker(targets: list[dict[str, Any]]) -> Outcome:
         prepared = []
         for target in targets:
             t0 = time.perf_counter()
-            library = [
-                engine.Primitive.from_dict(p["parameters"], key=p["key"])
-                for p in target["primitives"]
-            ]
+            library = library_of(target["primitives"])
             options = engine.SegmentOptions(**target["options"])
             count = engine.prepare_library(library, float(target["dt"]), options)
             prepared.append(
@@ -160,7 +158,7 @@ def warm_payload(store: Store, targets: list[Target]) -> list[dict[str, Any]]:
                 "version": target.version,
                 "dt": target.dt,
                 "options": dict(target.options),
-                "primitives": [{"key": str(p.id), "parameters": p.parameters} for p in primitives],
+                "primitives": library_payload(primitives),
             }
         )
     return payload

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 import sqlite3
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 
@@ -41,7 +42,12 @@ class LibraryRecord:
 @dataclass(frozen=True)
 class PrimitiveRecord:
     """A stored primitive; ``parameters`` is :meth:`engine.Primitive.to_dict` (the model,
-    with the primitive's current name); ``origin`` is its provenance, kept beside it."""
+    with the primitive's current name); ``origin`` is its provenance, kept beside it.
+
+    ``document`` is the model as stored, JSON text whose ``name`` may be an older one;
+    ``parameters`` is parsed from it when first read, so a job that sends ``document`` to
+    a worker (:func:`service.jobs.tasks.library_payload`) does not parse it here.
+    """
 
     id: int
     library_id: int
@@ -51,12 +57,17 @@ class PrimitiveRecord:
     dof: int
     n_basis: int
     created_at: str
-    parameters: dict[str, Any]
+    document: str = field(repr=False)
+
+    @cached_property
+    def parameters(self) -> dict[str, Any]:
+        """The model as a dictionary, with the primitive's current name."""
+        parameters = json.loads(self.document)
+        parameters["name"] = self.name
+        return parameters
 
     @classmethod
     def from_row(cls, row: sqlite3.Row) -> PrimitiveRecord:
-        parameters = json.loads(row["parameters"])
-        parameters["name"] = row["name"]
         return cls(
             id=row["id"],
             library_id=row["library_id"],
@@ -66,7 +77,7 @@ class PrimitiveRecord:
             dof=row["dof"],
             n_basis=row["n_basis"],
             created_at=row["created_at"],
-            parameters=parameters,
+            document=row["parameters"],
         )
 
 

@@ -258,3 +258,26 @@ async def test_a_worker_rebuilds_the_progress_queue_once_for_all_its_jobs() -> N
     finally:
         hub.stop()
         pool.shutdown()
+
+
+def test_a_worker_builds_each_stored_primitive_once(
+    store: Store, make_primitive: Callable[..., Primitive]
+) -> None:
+    """The payload of stored primitives (their JSON as stored) gives the same primitives
+    as their parameters, built once per process and then shared; a rename is another
+    primitive, with the new name."""
+    from service.jobs.tasks import library_of, library_payload
+
+    _library(store, "a", make_primitive, 2)
+    records = store.primitives.all("a")
+    payload = library_payload(records)
+    assert all(set(item) == {"key", "name", "document"} for item in payload)
+    first, again = library_of(payload), library_of(library_payload(store.primitives.all("a")))
+    assert all(x is y for x, y in zip(first, again, strict=True))
+    fresh = library_of([{"key": str(r.id), "parameters": r.parameters} for r in records])
+    assert [p.to_dict() for p in fresh] == [p.to_dict() for p in first]
+    assert [p.key for p in fresh] == [p.key for p in first] == [str(r.id) for r in records]
+    store.primitives.rename("a", records[0].id, "renamed")
+    renamed = library_of(library_payload(store.primitives.all("a")))
+    assert renamed[0].name == "renamed" and renamed[0] is not first[0]
+    assert renamed[1] is first[1]
