@@ -10,7 +10,9 @@ converted with one correctly rounded operation (Clinger's fast path, the one
 the caller can fall back to the per-cell reader, which names the line and column.
 
 Compiled with numba (``cache=True``), imported only for files past
-:data:`service.ingest.text.FAST_MIN_BYTES`, so small uploads never load it.
+:data:`service.ingest.text.FAST_MIN_BYTES`, so small uploads never load it, unless the
+process chose it for every size (:func:`service.ingest.text.use_compiled_reader`, as a
+worker's warm-up does).
 """
 
 from __future__ import annotations

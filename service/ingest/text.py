@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import codecs
 import re
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import overload
@@ -43,8 +44,28 @@ class DecodedText:
 
 
 #: Files from this size on are split into lines lazily and their numeric blocks parsed
-#: by the compiled reader (:mod:`service.ingest.fastparse`); smaller ones line by line.
+#: by the compiled reader (:mod:`service.ingest.fastparse`); smaller ones line by line,
+#: unless this process chose the compiled reader for every size (:func:`use_compiled_reader`).
 FAST_MIN_BYTES = 1_000_000
+_compiled_for_all = False
+
+
+def use_compiled_reader() -> float:
+    """Load the compiled reader now and read files of any size with it in this process.
+
+    For a process that reads many files and has numba loaded anyway (a worker): loading
+    the kernels costs about 0.5 s once (from numba's cache), and a 20 KB CSV then reads
+    in about 0.9 ms instead of 2.7 ms. The numbers, errors and warnings are the same
+    either way: a file the compiled reader cannot take is read line by line. Returns
+    the seconds the load took.
+    """
+    global _compiled_for_all
+    from service.ingest import fastparse
+
+    started = time.perf_counter()
+    fastparse.warm_up()
+    _compiled_for_all = True
+    return time.perf_counter() - started
 
 
 class TextLines(Sequence[str]):
@@ -126,7 +147,7 @@ def decode_text(data: bytes) -> DecodedText:
     TooManyColumnsError
         A line with more than :data:`~service.ingest.limits.MAX_COLUMNS` cells.
     """
-    if len(data) >= FAST_MIN_BYTES and _simple_ascii(data):
+    if (_compiled_for_all or len(data) >= FAST_MIN_BYTES) and _simple_ascii(data):
         if not data or data.isspace():
             raise EmptyFileError("the file is empty")
         lines = TextLines(bytes(data))

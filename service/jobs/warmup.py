@@ -2,7 +2,9 @@
 
 A segmentation needs the engine's numba kernels (compiled once per machine into the
 numba cache, ``./scripts/setup`` does it at install; loading them costs a fresh process
-about 0.3-0.6 s) and, per library, data-independent tables that depend on the library's
+about 0.3-0.6 s; the warm-up also loads the compiled CSV reader, about 0.5 s, and reads
+every upload of the worker with it, :func:`service.ingest.text.use_compiled_reader`)
+and, per library, data-independent tables that depend on the library's
 primitives and on the grid of the recording (its sample period and the search options;
 about 0.3 s for the 10 drawing primitives). Without warming, the first job on each
 worker, and the first after a library changed, pays for both.
@@ -68,10 +70,12 @@ def warm_worker(targets: list[dict[str, Any]]) -> Outcome:
     def work() -> Outcome:
         global _kernels_loaded
         import engine
+        from service.ingest.text import use_compiled_reader
 
         started = time.perf_counter()
         if not _kernels_loaded:
             engine.warm_up()
+            use_compiled_reader()  # every upload of this worker read by the compiled reader
             _kernels_loaded = True
         kernels_s = time.perf_counter() - started
         prepared = []

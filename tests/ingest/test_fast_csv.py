@@ -158,3 +158,29 @@ def test_compiled_parse_equals_float_on_random_doubles_and_halfway_cases() -> No
         i for i, c in enumerate(cells) if len(c.split("e")[0].strip("-0").replace(".", "")) > 19
     }
     assert wrong == [] and left <= long
+
+
+def test_a_process_that_chose_the_compiled_reader_reads_small_files_with_it(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """After use_compiled_reader (as a worker's warm-up calls it) a small upload goes
+    through the compiled parser and reads to the same trajectory, and a small file it
+    cannot take still reads line by line with the same error."""
+    from pathlib import Path
+
+    sample = (Path(__file__).parents[2] / "fixtures/samples/drawing_sequence.csv").read_bytes()
+    bad = b"t,x\n0,1\n0.01,oops\n"
+    assert len(sample) < text.FAST_MIN_BYTES
+    slow = read_trajectory(sample)
+    with pytest.raises(NonNumericError) as slow_error:
+        read_trajectory(bad)
+    monkeypatch.setattr(text, "_compiled_for_all", False)  # restored after the test
+    assert text.use_compiled_reader() >= 0.0
+    assert isinstance(decode_text(sample).lines, text.TextLines)
+    fast = read_trajectory(sample)
+    assert np.array_equal(slow.positions, fast.positions)
+    assert np.array_equal(slow.timestamps_ns, fast.timestamps_ns)
+    assert slow.warnings == fast.warnings and slow.sample_rate == fast.sample_rate
+    with pytest.raises(NonNumericError) as fast_error:
+        read_trajectory(bad)
+    assert str(fast_error.value) == str(slow_error.value)
