@@ -1,4 +1,11 @@
-"""Typed dependencies: the objects the lifespan opened, looked-up resources, reader fields."""
+"""Typed dependencies: the objects the lifespan opened, looked-up resources, reader fields.
+
+The dependencies that do no I/O (the objects the lifespan opened, the reader fields) are
+``async`` functions: FastAPI runs a plain ``def`` dependency in its thread pool, a round
+trip to another thread for an attribute read (a poll of a finished job took 1.4-1.7 ms
+of the API process's CPU with them, 1.0-1.3 ms without). Those that read the store stay
+plain functions, off the event loop.
+"""
 
 from __future__ import annotations
 
@@ -14,22 +21,22 @@ from service.settings import Settings
 from service.store import LibraryRecord, Store
 
 
-def get_settings(request: Request) -> Settings:
+async def get_settings(request: Request) -> Settings:
     """The app's validated settings."""
     return request.app.state.settings
 
 
-def get_store(request: Request) -> Store:
+async def get_store(request: Request) -> Store:
     """The SQLite store opened by the lifespan."""
     return request.app.state.store
 
 
-def get_pool(request: Request) -> Executor:
+async def get_pool(request: Request) -> Executor:
     """The executor (local worker pool or Dask client) opened by the lifespan."""
     return request.app.state.pool
 
 
-def get_runner(request: Request) -> JobRunner:
+async def get_runner(request: Request) -> JobRunner:
     """The job runner started by the lifespan."""
     return request.app.state.runner
 
@@ -65,7 +72,7 @@ def option_error(exc: OptionError) -> RequestValidationError:
     )
 
 
-def reader_fields(
+async def reader_fields(
     topic: Annotated[str | None, Form(description="MCAP topic to read")] = None,
     body: Annotated[str | None, Form(description="Rigid body or marker to read")] = None,
     columns: Annotated[
