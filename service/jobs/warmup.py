@@ -2,7 +2,9 @@
 
 A segmentation needs the engine's numba kernels (compiled once per machine into the
 numba cache, ``./scripts/setup`` does it at install; loading them costs a fresh process
-about 0.3-0.6 s) and, per library, data-independent tables that depend on the library's
+about 0.3-0.6 s; the warm-up also loads the compiled CSV reader, about 0.5 s, and reads
+every upload of the worker with it, :func:`service.ingest.text.use_compiled_reader`)
+and, per library, data-independent tables that depend on the library's
 primitives and on the grid of the recording (its sample period and the search options;
 about 0.3 s for the 10 drawing primitives). Without warming, the first job on each
 worker, and the first after a library changed, pays for both.
@@ -19,9 +21,9 @@ During the first warm-up the API process loads the kernels too (in a thread), fo
 :mod:`service.jobs.learned`.
 
 *In use* means the grids of the last :data:`RECENT_JOBS` succeeded DMP jobs (library,
-sample rate, search, duration window), most recent first, then the libraries without
-such jobs at their primitives' sample rate with the default options, at most
-:data:`MAX_TARGETS` of them.
+sample rate, search, learning on or off, duration window), most recent first, then the
+libraries without such jobs at their primitives' sample rate with the default options,
+at most :data:`MAX_TARGETS` of them.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ import time
 from typing import Any, NamedTuple
 
 from service.jobs.executor import Executor
-from service.jobs.tasks import Outcome, _guarded
+from service.jobs.tasks import Outcome, _guarded, library_of, library_payload
 from service.store import Store
 
 logger = logging.getLogger(__name__)
@@ -49,8 +51,9 @@ MAX_TARGETS = 2
 RECENT_JOBS = 50
 #: Longest wait for one warm-up on every worker (a cold numba cache compiles ~7 s).
 WARM_TIMEOUT_S = 180.0
-#: The fields of a job's segment options that decide the tables' grid.
-GRID_FIELDS = ("method", "search", "min_duration", "max_duration")
+#: The fields of a job's segment options that decide the tables' grid: ``learn`` too, as
+#: a DMP run that learns widens the window of durations (``engine.segment_window``).
+GRID_FIELDS = ("method", "search", "learn", "min_duration", "max_duration")
 
 _kernels_loaded = False
 
@@ -59,26 +62,26 @@ def warm_worker(targets: list[dict[str, Any]]) -> Outcome:
     """Worker task: load the kernels once per process, then build each target's tables.
 
     Each target is ``{"library", "version", "dt", "options", "primitives"}`` with
-    ``primitives`` as the job runner sends them (``[{"key", "parameters"}]``). Targets
+    ``primitives`` as the job runner sends them (:func:`~service.jobs.tasks.library_payload`;
+    the primitives built here are the ones this worker's jobs then use). Targets
     are prepared in order, so the last one is the most recently used in the memos.
     """
 
     def work() -> Outcome:
         global _kernels_loaded
         import engine
+        from service.ingest.text import use_compiled_reader
 
         started = time.perf_counter()
         if not _kernels_loaded:
             engine.warm_up()
+            use_compiled_reader()  # every upload of this worker read by the compiled reader
             _kernels_loaded = True
         kernels_s = time.perf_counter() - started
         prepared = []
         for target in targets:
             t0 = time.perf_counter()
-            library = [
-                engine.Primitive.from_dict(p["parameters"], key=p["key"])
-                for p in target["primitives"]
-            ]
+            library = library_of(target["primitives"])
             options = engine.SegmentOptions(**target["options"])
             count = engine.prepare_library(library, float(target["dt"]), options)
             prepared.append(
@@ -159,7 +162,7 @@ def warm_payload(store: Store, targets: list[Target]) -> list[dict[str, Any]]:
                 "version": target.version,
                 "dt": target.dt,
                 "options": dict(target.options),
-                "primitives": [{"key": str(p.id), "parameters": p.parameters} for p in primitives],
+                "primitives": library_payload(primitives),
             }
         )
     return payload

@@ -1,5 +1,6 @@
 """Warm workers: the real pool warmed for the libraries in use at start, after a library
-changed and after a respawn; what is in use; progress sends throttled in time."""
+changed and after a respawn; what is in use; progress sends throttled in time, through
+a queue proxy each worker rebuilds once."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import pytest
 
 from engine.primitives.primitive import Primitive
 from service.jobs.pool import WorkerPool
-from service.jobs.progress import ProgressReporter
+from service.jobs.progress import ProgressHub, ProgressReporter
 from service.jobs.warmup import Target, Warmer, targets_in_use
 from service.store import Store
 from tests.service.test_pool import always_crash, sleep_and_mark, square
@@ -166,17 +167,40 @@ def test_recent_job_grids_come_first_then_libraries_without_jobs(
     _succeeded_job(store, "c", 25.0, {"method": "dtw"})
     found = targets_in_use(store, limit=5)
     window = (("min_duration", None), ("max_duration", None))  # the library's own window
-    greedy = (("method", "dmp"), ("search", "greedy"), *window)
+    greedy = (("method", "dmp"), ("search", "greedy"), ("learn", False), *window)
     assert found[0] == Target("b", 2, 1 / 50.0, greedy)
     assert {t.library for t in found[1:]} == {"a", "c"}
-    defaults = (("method", "dmp"), ("search", "global"), *window)
+    defaults = (("method", "dmp"), ("search", "global"), ("learn", True), *window)
     assert all(t.dt == 0.02 and t.options == defaults for t in found[1:])
     assert len(targets_in_use(store)) == 2
     before = targets_in_use(store, limit=5)
-    _succeeded_job(store, "a", 50.0, {"learn": False})  # a's own rate, default options
+    _succeeded_job(store, "a", 50.0, {"learn": True})  # a's own rate, default options
     assert {t for t in targets_in_use(store, limit=5) if t.library == "a"} == {
         t for t in before if t.library == "a"
     }
+
+
+def test_a_job_without_learning_names_its_own_grid(
+    store: Store, make_primitive: Callable[..., Primitive]
+) -> None:
+    """Learning widens a DMP run's window of durations, so the tables of a job with
+    learning off are not those of the library's default target: it names its own, and
+    the tables built for that target are the ones such a job looks up."""
+    import engine
+    from engine.matching import entries
+
+    _library(store, "a", make_primitive, 2)
+    _succeeded_job(store, "a", 50.0, {"learn": False})
+    target = targets_in_use(store, limit=5)[0]
+    assert dict(target.options)["learn"] is False
+    library = [Primitive.from_dict(p.parameters) for p in store.primitives.all("a")]
+    entries._entries.clear()
+    engine.prepare_library(library, target.dt, engine.SegmentOptions(**dict(target.options)))
+    assert len(entries._entries) == 2
+    engine.prepare_library(library, target.dt, engine.SegmentOptions(learn=False))
+    assert len(entries._entries) == 2  # found, not built again
+    engine.prepare_library(library, target.dt, engine.SegmentOptions(learn=True))
+    assert len(entries._entries) == 4  # another grid
 
 
 class Collected:
@@ -207,3 +231,53 @@ def test_progress_of_a_long_job_is_sent_at_most_every_interval() -> None:
         time.sleep(0.03)
     sent = [fraction for _, fraction in sender.items]
     assert sent[0] == 0.0 and 2 <= len(sent) <= 4 and sent == sorted(sent)
+
+
+def report_twice(reporter: ProgressReporter) -> int:
+    """Worker task: report a start and an end; how many queue proxies this process rebuilt."""
+    from service.jobs import progress
+
+    reporter(0.0)
+    reporter(1.0)
+    return len(progress._rebuilt)
+
+
+async def test_a_worker_rebuilds_the_progress_queue_once_for_all_its_jobs() -> None:
+    """Three jobs' reporters on one worker: every report arrives, and the worker rebuilt
+    the manager queue's proxy once (not once per job, each time with new connections)."""
+    pool = WorkerPool(1)
+    hub = ProgressHub()
+    hub.start(pool.progress_channel())
+    try:
+        rebuilt = [await pool.run(report_twice, hub.reporter(f"job-{i}")) for i in range(3)]
+        assert rebuilt == [1, 1, 1]
+        deadline = time.monotonic() + 10
+        while any(hub.get(f"job-{i}") != 1.0 for i in range(3)):
+            assert time.monotonic() < deadline
+            await asyncio.sleep(0.02)
+    finally:
+        hub.stop()
+        pool.shutdown()
+
+
+def test_a_worker_builds_each_stored_primitive_once(
+    store: Store, make_primitive: Callable[..., Primitive]
+) -> None:
+    """The payload of stored primitives (their JSON as stored) gives the same primitives
+    as their parameters, built once per process and then shared; a rename is another
+    primitive, with the new name."""
+    from service.jobs.tasks import library_of, library_payload
+
+    _library(store, "a", make_primitive, 2)
+    records = store.primitives.all("a")
+    payload = library_payload(records)
+    assert all(set(item) == {"key", "name", "document"} for item in payload)
+    first, again = library_of(payload), library_of(library_payload(store.primitives.all("a")))
+    assert all(x is y for x, y in zip(first, again, strict=True))
+    fresh = library_of([{"key": str(r.id), "parameters": r.parameters} for r in records])
+    assert [p.to_dict() for p in fresh] == [p.to_dict() for p in first]
+    assert [p.key for p in fresh] == [p.key for p in first] == [str(r.id) for r in records]
+    store.primitives.rename("a", records[0].id, "renamed")
+    renamed = library_of(library_payload(store.primitives.all("a")))
+    assert renamed[0].name == "renamed" and renamed[0] is not first[0]
+    assert renamed[1] is first[1]
