@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -190,18 +190,8 @@ class Run:
     count: int
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form."""
-        return {
-            "start": self.start,
-            "end": self.end,
-            "t_start": self.t_start,
-            "t_end": self.t_end,
-            "primitive_key": self.primitive_key,
-            "primitive_name": self.primitive_name,
-            "learned": self.learned,
-            "first": self.first,
-            "count": self.count,
-        }
+        """JSON-ready form (every field is a plain value)."""
+        return asdict(self)
 
 
 def runs_of(segments: Sequence[Segment]) -> tuple[Run, ...]:

@@ -44,6 +44,7 @@ from service.jobs.executor import (
     JobTimeoutError,
     Readiness,
     WorkerCrashedError,
+    settle_within,
 )
 
 logger = logging.getLogger(__name__)
@@ -334,12 +335,7 @@ class DaskExecutor:
             return []
         futures = [self._pinned(address, fn, *args) for address in workers]
         self._warmed.update(workers)
-        if not futures:
-            return []
-        done, pending = await asyncio.wait(futures, timeout=timeout)
-        for future in pending:
-            future.cancel()
-        return [f.exception() or f.result() for f in futures if f in done and not f.cancelled()]
+        return await settle_within(futures, timeout)
 
     def _warm_new(self, workers: list[str]) -> None:
         """Send the last warm-up to workers that joined since (in the background)."""

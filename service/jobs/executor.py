@@ -25,6 +25,7 @@ Errors every executor raises instead of its own::
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
@@ -87,6 +88,17 @@ class Readiness:
     kind: str
     workers: int
     detail: str = ""
+
+
+async def settle_within(futures: list[asyncio.Future[Any]], timeout: float) -> list[Any]:
+    """What each of ``futures`` ended with (its result or its exception) within ``timeout``
+    seconds; those still pending then are cancelled and left out."""
+    if not futures:
+        return []
+    done, pending = await asyncio.wait(futures, timeout=timeout)
+    for future in pending:
+        future.cancel()
+    return [f.exception() or f.result() for f in futures if f in done and not f.cancelled()]
 
 
 class Executor(Protocol):

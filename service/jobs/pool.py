@@ -45,7 +45,12 @@ from multiprocessing.context import BaseContext
 from multiprocessing.process import BaseProcess
 from typing import Any, TypeVar
 
-from service.jobs.executor import JobTimeoutError, Readiness, WorkerCrashedError
+from service.jobs.executor import (
+    JobTimeoutError,
+    Readiness,
+    WorkerCrashedError,
+    settle_within,
+)
 from service.jobs.progress import ManagerChannel, ProgressChannel
 
 __all__ = ["BLAS_THREAD_VARS", "JobTimeoutError", "WorkerCrashedError", "WorkerPool"]
@@ -308,12 +313,7 @@ class WorkerPool:
                 futures.append(asyncio.wrap_future(slot.warm(fn, *args)))
             except (BrokenProcessPool, RuntimeError) as exc:  # dead or shut down: respawned later
                 logger.warning("worker %d cannot be warmed now: %s", slot.index, exc)
-        if not futures:
-            return []
-        done, pending = await asyncio.wait(futures, timeout=timeout)
-        for future in pending:
-            future.cancel()
-        return [f.exception() or f.result() for f in futures if f in done and not f.cancelled()]
+        return await settle_within(futures, timeout)
 
     def _warm_done(self, future: Future[Any]) -> None:
         """A warm-up that ended its worker is not run on respawned workers again (it would
