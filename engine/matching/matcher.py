@@ -70,8 +70,15 @@ class LibraryMatcher:
         lock_misfit: float | None = None,
         rhythmic_max_duration: float | None = None,
         durations: tuple[float, float] | None = None,
+        moving: NDArray[np.bool_] | None = None,
+        still_offset: float = 0.0,
     ) -> None:
         self.learned_noise = learned_noise
+        #: samples where the recording is under way, one flag per sample: only a piece
+        #: that starts at one of them may start part-way into a movement (a phase
+        #: offset above ``still_offset``); ``None``: every piece may
+        self.moving = None if moving is None else np.asarray(moving, dtype=bool)
+        self.still_offset = float(still_offset)
         #: score matches with the duration and goal-offset priors of each primitive
         self.use_priors = priors
         #: a primitive learned in this run may not explain a piece that a primitive of
@@ -298,10 +305,26 @@ class LibraryMatcher:
         short = [np.asarray(lens)[np.asarray(lens) <= self.max_len] for lens in lengths]
         if all(a.shape[0] == np.shape(b)[0] for a, b in zip(short, lengths, strict=True)):
             return fit_stack_starts(
-                stack, self.y, starts, lengths, self.scale, velocities=self.velocity, p_from=p_from
+                stack,
+                self.y,
+                starts,
+                lengths,
+                self.scale,
+                velocities=self.velocity,
+                p_from=p_from,
+                moving=self.moving,
+                still_offset=self.still_offset,
             )
         fits = fit_stack_starts(
-            stack, self.y, starts, short, self.scale, velocities=self.velocity, p_from=p_from
+            stack,
+            self.y,
+            starts,
+            short,
+            self.scale,
+            velocities=self.velocity,
+            p_from=p_from,
+            moving=self.moving,
+            still_offset=self.still_offset,
         )
         out = []
         for f, lens in zip(fits, lengths, strict=True):

@@ -154,6 +154,8 @@ def fit_stack_starts(
     *,
     velocities: FloatArray | None = None,
     p_from: int = 0,
+    moving: NDArray[np.bool_] | None = None,
+    still_offset: float = 0.0,
 ) -> list[StackFits]:
     """Fit every primitive of ``stack`` to ``y[a : a + h]`` for many starts ``a``.
 
@@ -169,31 +171,51 @@ def fit_stack_starts(
         Observed velocity at every sample (the prior mean of ``v0``; zero if omitted).
     p_from : int
         Primitives before it are not scored (their rows stay at -inf).
+    moving : ndarray of bool, shape (n,), optional
+        Samples where the recording is under way. A piece whose first sample is not
+        moving is fitted only from near the start of each movement: its rows with a
+        phase offset (the share of a movement already done) above ``still_offset`` are
+        not scored. Omitted: every row is.
 
     Returns
     -------
     list of StackFits
         One per start, arrays of shape (n_prim, n_ends_of_that_start, ...).
     """
-    out: list[StackFits] = []
-    n_max = max((int(np.max(lens)) for lens in lengths if len(lens)), default=1)
-    batch = start_batch(stack, n_max)
-    for c in range(0, len(starts), batch):
-        out.extend(
-            _fit_batch(
+    groups: list[tuple[list[int], FloatArray | None]] = [(list(range(len(starts))), None)]
+    if moving is not None and np.any(stack.phase0 > still_offset):
+        still = [i for i, a in enumerate(starts) if not moving[a]]
+        if still:
+            kept = np.where(stack.phase0 > still_offset, np.inf, stack.arrays()["row_cost"])
+            under_way = [i for i, a in enumerate(starts) if moving[a]]
+            groups = [(under_way, None), (still, kept)]
+    out: list[StackFits | None] = [None] * len(starts)
+    for members, row_cost in groups:
+        if not members:
+            continue
+        lens_of = [lengths[i] for i in members]
+        n_max = max((int(np.max(lens)) for lens in lens_of if len(lens)), default=1)
+        batch = start_batch(stack, n_max)
+        for c in range(0, len(members), batch):
+            part = members[c : c + batch]
+            fits = _fit_batch(
                 stack,
                 y,
-                list(starts[c : c + batch]),
-                list(lengths[c : c + batch]),
+                [starts[i] for i in part],
+                [lengths[i] for i in part],
                 scale,
                 velocities,
                 p_from,
+                row_cost,
             )
-        )
-    return out
+            for i, f in zip(part, fits, strict=True):
+                out[i] = f
+    return out  # type: ignore[return-value]
 
 
-def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[StackFits]:
+def _fit_batch(
+    stack, y, starts, lengths, scale, velocities, p_from, row_cost=None
+) -> list[StackFits]:
     n_prim, n_dof = len(stack), y.shape[1]
     uniq, inverse = [], []
     for lens in lengths:
@@ -275,7 +297,7 @@ def _fit_batch(stack, y, starts, lengths, scale, velocities, p_from) -> list[Sta
             arr["noise"],
             arr["anchored"],
             arr["anchor"],
-            arr["row_cost"],
+            arr["row_cost"] if row_cost is None else row_cost,
             arr["offset_mean"],
             arr["offset_inv"],
             stack.consts,

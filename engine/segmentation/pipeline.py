@@ -73,6 +73,14 @@ MERGE_RESTS = True
 #: A primitive learned in the run may not take a piece that the given library fits with
 #: a misfit below this (see :class:`engine.matching.matcher.LibraryMatcher`).
 LOCK_MISFIT: float | None = 0.5
+#: A piece that starts at a stop (:func:`engine.segmentation.cut_prior.stopped_at`) is
+#: fitted from the start of each movement only, never part-way into one: a DMP starts at
+#: rest, and a movement that is already under way has not stopped. Without the rule a
+#: wave was explained by the middle of a double wave (the drawing task's squiggle-hi by
+#: squiggle-long, its mirror image), see docs/decisions.md.
+OFFSETS_ONLY_MOVING = True
+#: ... except for offsets up to this share of the movement (its slow start).
+STILL_OFFSET = 0.07
 
 
 def validate_recording(y: FloatArray, dt: float, min_duration: float) -> FloatArray:
@@ -254,6 +262,11 @@ def library_matcher(
     ``window`` defaults to :func:`segment_window` of the library and options.
     """
     window = segment_window(library, options) if window is None else window
+    velocity = smoothed_velocity(y, dt) if velocity is None else velocity
+    offsets = PHASE_OFFSETS if options.search == "global" else (0.0,)
+    moving = None
+    if OFFSETS_ONLY_MOVING and len(offsets) > 1:
+        moving = ~stopped_at(velocity, np.arange(y.shape[0]), dt)
     matcher = LibraryMatcher(
         y,
         dt,
@@ -265,8 +278,10 @@ def library_matcher(
         # Pieces that start part-way into a movement (co-articulation) only in the global
         # search: its per-segment penalty keeps such partial fits from splitting whole
         # movements, the greedy rule has no such brake.
-        phase_offsets=PHASE_OFFSETS if options.search == "global" else (0.0,),
+        phase_offsets=offsets,
         velocity=velocity,
+        moving=moving,
+        still_offset=STILL_OFFSET,
         lock_misfit=LOCK_MISFIT if library else None,
     )
     matcher.extend(library)
