@@ -103,10 +103,12 @@ def engine_memos() -> list:
 
     The stack entries of the matcher, the factor tables and stacked libraries of the
     bank stacks (:class:`engine.matching.memo.Memo`), and the ``lru_cache`` of the
-    shared transitions and basis activations.
+    shared transitions and basis activations and of the velocity filters' coefficients.
     """
     return [
         engine.matching.entries._entries,
+        engine.kinematics._coefficients,
+        engine.kinematics._edge_design,
         engine.matching.bank_stack._factors,
         engine.matching.bank_stack._stacks,
         engine.matching.response._transitions,

@@ -4,16 +4,104 @@ The candidate cuts (:mod:`engine.segmentation.candidates`), the completion of a 
 (:mod:`engine.primitives.completion`) and the matcher's start velocities
 (:mod:`engine.matching.matcher`) all differentiate a recording the same way, so the
 filters live here, below all of them.
+
+The filter is :func:`scipy.signal.savgol_filter` (``mode="interp"``) computed the same
+way, call for call, with its coefficients and edge design kept per window
+(:func:`savgol_derivative`): equal to scipy's bit for bit, without recomputing them for
+every recording (scipy's own call took ~1 ms on a short recording, mostly that).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
+from scipy.linalg import lstsq
+from scipy.ndimage import convolve1d
+from scipy.signal import savgol_coeffs
 
 FloatArray = NDArray[np.float64]
+
+
+@functools.lru_cache(maxsize=32)
+def _coefficients(window: int, order: int, delta: float) -> FloatArray:
+    """Convolution coefficients of the first derivative, shape (window,) (read-only)."""
+    c = savgol_coeffs(window, order, deriv=1, delta=delta)
+    c.setflags(write=False)
+    return c
+
+
+@functools.lru_cache(maxsize=32)
+def _edge_design(window: int, order: int) -> tuple[FloatArray, FloatArray]:
+    """The column-scaled Vandermonde matrix of an edge fit, shape (window, order + 1),
+    and its column scales, as scipy's ``polyfit`` builds them (read-only)."""
+    x = np.arange(0, window, dtype=np.float64)
+    powers = np.flip(np.arange(order + 1, dtype=np.float64))
+    lhs = x[:, None] ** powers[None, :]
+    scale = np.sqrt(np.sum(lhs * lhs, axis=0))
+    lhs /= scale
+    lhs.setflags(write=False)
+    scale.setflags(write=False)
+    return lhs, scale
+
+
+def _edge_slopes(x: FloatArray, at: FloatArray, order: int, delta: float) -> FloatArray:
+    """First derivative at window positions ``at`` of the polynomial fitted to ``x``.
+
+    ``x`` has shape (window, n_columns); returns (len(at), n_columns). scipy's
+    ``_fit_edge`` with ``deriv=1``: least squares on the scaled design, coefficients
+    unscaled, differentiated, evaluated by Horner's rule, divided by ``delta``.
+    """
+    lhs, scale = _edge_design(x.shape[0], order)
+    rcond = np.finfo(np.float64).eps * max(lhs.shape)
+    c = lstsq(lhs, x, cond=rcond, check_finite=False)[0]
+    c = (c.T / scale).T
+    n = c.shape[0]
+    if n <= 1:
+        c = np.zeros_like(c[:1])
+    else:
+        c = np.array(c[:-1], copy=True)
+        c *= np.arange(n - 1, 0, -1, dtype=c.dtype).reshape((n - 1,) + (1,) * (c.ndim - 1))
+    i = at.reshape(-1, 1)
+    out = np.zeros_like(i)
+    for j in range(c.shape[0]):
+        out = out * i + c[j, ...]
+    return out / delta
+
+
+def savgol_derivative(x: FloatArray, window: int, order: int, delta: float) -> FloatArray:
+    """First derivative of ``x`` along axis 0 by a Savitzky-Golay filter.
+
+    ``scipy.signal.savgol_filter(x, window, order, deriv=1, delta=delta, axis=0)`` (mode
+    ``interp``: the first and last ``window // 2`` samples from a polynomial fitted to
+    the first and last ``window`` samples), bit for bit.
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,) or (n, n_columns)
+        ``n >= window``.
+    window : int
+        Odd window length in samples.
+    order : int
+        Polynomial order, below ``window``.
+    delta : float
+        Sample spacing (s).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``: units of ``x`` per unit of ``delta``.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = convolve1d(x, _coefficients(window, order, float(delta)), axis=0, mode="constant")
+    x2 = x.reshape(x.shape[0], -1)
+    y2 = y.reshape(y.shape[0], -1)
+    n, half = x2.shape[0], window // 2
+    y2[:half] = _edge_slopes(x2[:window], np.arange(0, half, dtype=np.float64), order, delta)
+    tail = np.arange(window - half, window, dtype=np.float64)
+    y2[n - half :] = _edge_slopes(x2[n - window :], tail, order, delta)
+    return y
 
 
 def _window(n: int, dt: float, smoothing: float) -> tuple[int, int]:
@@ -27,7 +115,7 @@ def _window(n: int, dt: float, smoothing: float) -> tuple[int, int]:
 def smoothed_velocity(y: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
     """Velocity in units per second from a Savitzky-Golay filter, shape (n, n_dof)."""
     win, order = _window(y.shape[0], dt, smoothing)
-    return savgol_filter(y, win, order, deriv=1, delta=dt, axis=0)
+    return savgol_derivative(y, win, order, dt)
 
 
 def velocity_profile(v: FloatArray, dt: float, *, smoothing: float = 0.07) -> FloatArray:
@@ -47,7 +135,7 @@ def velocity_profile(v: FloatArray, dt: float, *, smoothing: float = 0.07) -> Fl
     """
     win, order = _window(v.shape[0], dt, smoothing)
     speed = np.sqrt(np.sum(v**2, axis=1))
-    accel = savgol_filter(speed, win, order, deriv=1, delta=dt)
+    accel = savgol_derivative(speed, win, order, dt)
     v2 = speed**2
     a2 = accel**2
     return v2 / max(float(v2.mean()), 1e-300) + a2 / max(float(a2.mean()), 1e-300)
