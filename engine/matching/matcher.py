@@ -16,7 +16,8 @@ from engine.kinematics import smoothed_velocity
 from engine.matching.bank_stack import BankStack, StackEntry
 from engine.matching.entries import cached_entry
 from engine.matching.matches import FitsView, PieceMatches
-from engine.matching.priors import MatchPrior, duration_costs, match_prior
+from engine.matching.prior_memo import cached_prior
+from engine.matching.priors import MatchPrior, duration_costs
 from engine.matching.rhythmic import PHASES, RhythmicStack, period_grid
 from engine.matching.scoring import (
     StackFits,
@@ -126,7 +127,7 @@ class LibraryMatcher:
         ``cache=False`` keeps its tables out of the memo shared between runs (for
         primitives learned in this run).
         """
-        prior = match_prior(primitive) if self.use_priors else None
+        prior = cached_prior(primitive) if self.use_priors else None
         self._priors.append(prior)
         self._calibration = np.append(self._calibration, self._calibration_of(primitive))
         n_dof = primitive.n_dof
@@ -176,7 +177,7 @@ class LibraryMatcher:
 
     def _add_rhythmic(self, primitive: Primitive, prior: MatchPrior | None) -> None:
         """A rhythmic primitive gets a stack of its own (its rows are its own)."""
-        prior = prior or match_prior(primitive)
+        prior = prior or cached_prior(primitive)
         shortest, longest = prior.duration_range()
         periods = period_grid(shortest, longest)
         per_row = np.repeat(periods, PHASES)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from engine.errors import EngineError
-from engine.matching.priors import match_prior
+from engine.matching.prior_memo import cached_prior
 from engine.matching.rhythmic import MIN_CYCLES
 from engine.matching.scoring import R_HI, R_LO
 from engine.primitives.primitive import Primitive
@@ -55,7 +55,7 @@ class Window:
 
 def _rhythmic_longest(primitive: Primitive) -> float:
     """Longest piece (s) a rhythmic primitive explains: its longest demonstration, widened."""
-    _, period = match_prior(primitive).duration_range()
+    _, period = cached_prior(primitive).duration_range()
     demos = primitive.demonstrations
     shown = (
         float(np.max(demos.durations * np.maximum(demos.repetitions[: demos.durations.size], 1)))
@@ -79,12 +79,12 @@ def segment_window(library: Sequence[Primitive], options: SegmentOptions) -> Win
     d_hi = hi
     durations = None
     if discrete:
-        ranges = [match_prior(p).duration_range() for p in discrete]
+        ranges = [cached_prior(p).duration_range() for p in discrete]
         durations = (min(r[0] for r in ranges), max(r[1] for r in ranges))
         lo = durations[0] * SHORT_SHARE
         d_hi = hi = durations[1] * R_HI
     if rhythmic:
-        r_lo = min(match_prior(p).duration_range()[0] for p in rhythmic) * MIN_CYCLES
+        r_lo = min(cached_prior(p).duration_range()[0] for p in rhythmic) * MIN_CYCLES
         lo = min(lo, r_lo) if discrete else r_lo
         hi = max([hi if discrete else 0.0] + [_rhythmic_longest(p) for p in rhythmic])
     if options.learn and options.method == "dmp":
