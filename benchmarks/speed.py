@@ -103,12 +103,13 @@ def engine_memos() -> list:
 
     The stack entries of the matcher, the factor tables and stacked libraries of the
     bank stacks (:class:`engine.matching.memo.Memo`), the match priors of the
-    primitives, and the ``lru_cache`` of the shared transitions and basis activations
-    and of the velocity filters' coefficients.
+    primitives and the libraries kept by the matcher, and the ``lru_cache`` of the
+    shared transitions and basis activations and of the velocity filters' coefficients.
     """
     return [
         engine.matching.entries._entries,
         engine.matching.prior_memo._memo,
+        engine.matching.library_memo._records,
         engine.kinematics._coefficients,
         engine.kinematics._edge_design,
         engine.matching.bank_stack._factors,

@@ -9,6 +9,7 @@ factors, as arrays with a leading primitive axis (see :mod:`engine.matching.kern
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import hashlib
 from dataclasses import dataclass
@@ -222,6 +223,15 @@ class BankStack:
 
     def __len__(self) -> int:
         return self._n
+
+    def copy(self) -> BankStack:
+        """A stack with the same entries that can grow apart from this one (the arrays
+        are shared, the lists of parts are not)."""
+        out = copy.copy(self)
+        out._parts = {k: list(v) for k, v in self._parts.items()}
+        out._base = dict(self._base)
+        out._keys = list(self._keys)
+        return out
 
     def compatible(self, entry: StackEntry) -> bool:
         """Whether ``entry`` is on this stack's grid with the same shared responses."""

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.kinematics import smoothed_velocity
+from engine.matching import library_memo
 from engine.matching.bank_stack import BankStack, StackEntry
 from engine.matching.entries import cached_entry
 from engine.matching.matches import FitsView, PieceMatches
@@ -112,6 +113,9 @@ class LibraryMatcher:
         # primitives grouped by grid and gains: (stack, position in it) per primitive
         self._stacks: list[BankStack | None] = []
         self._where: list[tuple[int, int]] = []
+        # stacks shared with other matchers (engine.matching.library_memo): copied first
+        # by a matcher that appends to them
+        self._kept: set[int] = set()
         # stacks of primitives learned in this run, by stack index: their primitive (to
         # rebuild an evicted stack) and the most recently used ones still built
         self._learned: dict[int, Primitive] = {}
@@ -170,6 +174,9 @@ class LibraryMatcher:
         if s_i is None:
             self._stacks.append(BankStack(entry, model_constants(), learned=self.learned_noise))
             s_i = len(self._stacks) - 1
+        if s_i in self._kept:
+            self._stacks[s_i] = self._stacks[s_i].copy()
+            self._kept.discard(s_i)
         stack = self._stacks[s_i]
         self._append(stack, entry, primitive, len(self.primitives))
         self._where.append((s_i, len(stack) - 1))
@@ -231,9 +238,14 @@ class LibraryMatcher:
         return stack
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
-        """Add several primitives."""
+        """Add several primitives (to an empty matcher: as kept, if they were before)."""
+        fresh = not self.primitives
+        if fresh and library_memo.restore(self, primitives):
+            return
         for p in primitives:
             self.add(p)
+        if fresh:
+            library_memo.keep(self, primitives)
 
     def prepare(self) -> None:
         """Stack the discrete primitives' tables now (else at the first match; memoised)."""

@@ -31,7 +31,7 @@ _CONSTANTS = tuple(
 )
 
 
-def _constants() -> tuple:
+def constants_now() -> tuple:
     """The current values of the priors' constants."""
     return tuple(getattr(priors, name) for name in _CONSTANTS)
 
@@ -39,7 +39,7 @@ def _constants() -> tuple:
 def cached_prior(primitive: Primitive) -> MatchPrior:
     """:func:`~engine.matching.priors.match_prior` of ``primitive``, computed once per
     primitive object and value of the priors' constants."""
-    constants = _constants()
+    constants = constants_now()
     with _lock:
         hit = _memo.get(primitive)
     if hit is not None and hit[0] == constants:
