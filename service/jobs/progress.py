@@ -10,7 +10,10 @@ The channel belongs to the executor: the local pool uses a ``Manager().Queue()``
 picklable part that travels to workers inside a :class:`ProgressReporter`. The manager
 queue's sender (:class:`ManagerSender`) is rebuilt once per worker process and reused
 by the jobs after the first: a proxy unpickled afresh for each job opened two extra
-authenticated connections to the manager (its reference count up, then down).
+authenticated connections to the manager (its reference count up, then down). Its
+sends go through a thread of the worker (:class:`_Outbox`), so a job does not wait for
+the manager's answer: the last one (1 at the end) held every short job ~4 ms on a busy
+machine (10 ms at the 90th percentile), inside its job time.
 """
 
 from __future__ import annotations
@@ -82,20 +85,55 @@ def _manager_sender(rebuild: Any, args: tuple[Any, ...]) -> ManagerSender:
     return ManagerSender(_rebuilt_proxy(rebuild, args))
 
 
+class _Outbox:
+    """Pairs put here are sent to ``proxy`` by a daemon thread, in order; ``put`` returns
+    at once. A send that fails is dropped (progress is best effort)."""
+
+    def __init__(self, proxy: Any) -> None:
+        self._proxy = proxy
+        self._items: queue.SimpleQueue[tuple[str, float]] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._send, name="dmpseg-progress-out", daemon=True)
+        self._thread.start()
+
+    def put(self, item: tuple[str, float]) -> None:
+        self._items.put(item)
+
+    def _send(self) -> None:
+        while True:
+            item = self._items.get()
+            try:
+                self._proxy.put(item)
+            except Exception as exc:  # the server is stopping, or the channel was lost
+                logger.debug("progress %r not sent: %r", item, exc)
+
+
+#: One outbox per queue proxy of this process (by ``id`` of the proxy).
+_outboxes: dict[int, _Outbox] = {}
+
+
+def _outbox(proxy: Any) -> _Outbox:
+    with _rebuilt_lock:
+        box = _outboxes.get(id(proxy))
+        if box is None or box._proxy is not proxy:
+            box = _outboxes[id(proxy)] = _Outbox(proxy)
+    return box
+
+
 class ManagerSender:
     """The sender of a :class:`ManagerChannel`: its queue proxy, rebuilt once per process.
 
     Pickled, it carries what the proxy pickles to (the manager's address and the queue's
     id); unpickled in a process that already has that proxy, it uses it, with the
-    connection that proxy's first send opened.
+    connection that proxy's first send opened. ``put`` hands the pair to this process's
+    sending thread for that proxy and returns without waiting for the manager.
     """
 
     def __init__(self, proxy: Any) -> None:
         self._proxy = proxy
 
-    def put(self, item: tuple[str, float]) -> Any:
-        """Send one progress pair."""
-        return self._proxy.put(item)
+    def put(self, item: tuple[str, float]) -> None:
+        """Send one progress pair (from a thread of this process, in order)."""
+        _outbox(self._proxy).put(item)
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         rebuild, args = self._proxy.__reduce__()
@@ -134,8 +172,9 @@ class ProgressReporter:
 
     It sends the first fraction, then at most one every ``interval`` seconds that moved
     by ``step`` or more, and 1. Each send is a round trip to another process (about
-    0.1 ms when idle, milliseconds on a busy machine), so a short job must not pay one
-    per percent. Progress is best effort: a channel that fails never fails the job.
+    0.1 ms when idle, milliseconds on a busy machine; the manager queue's sender makes
+    it from a thread of its own), so a short job must not pay one per percent. Progress
+    is best effort: a channel that fails never fails the job.
     """
 
     def __init__(
