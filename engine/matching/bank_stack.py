@@ -225,8 +225,8 @@ class BankStack:
         return self._n
 
     def copy(self) -> BankStack:
-        """A stack with the same entries that can grow apart from this one (the arrays
-        are shared, the lists of parts are not)."""
+        """A stack with the same entries that can grow and be stacked apart from this one
+        (the arrays are shared, the lists of parts are not)."""
         out = copy.copy(self)
         out._parts = {k: list(v) for k, v in self._parts.items()}
         out._base = dict(self._base)

@@ -10,10 +10,13 @@ matcher the state that :func:`keep` recorded after the same primitive objects we
 added on the same grid, under the same constants.
 
 Primitives are matched by identity (held weakly: a library no longer used is forgotten
-with it); a :class:`~engine.primitives.primitive.Primitive` is a frozen record. The
-stacks are shared between the matchers restored from one record: a matcher copies a
-stack before it appends to it (``LibraryMatcher._kept``). Libraries with a rhythmic
-primitive are not kept (a rhythmic stack holds the sums of the recording it last fitted).
+with it); a :class:`~engine.primitives.primitive.Primitive` is a frozen record. Each
+matcher gets its own copy of the kept stacks (:meth:`BankStack.copy`: the lists of
+parts copied, the arrays shared), taken before any was stacked, so a record holds the
+primitives' tables as the entry and factor memos do, never a stacked library of its own
+(those stay in :data:`engine.matching.bank_stack.STACK_CACHE_SIZE`). Libraries with a
+rhythmic primitive are not kept (a rhythmic stack holds the sums of the recording it
+last fitted).
 """
 
 from __future__ import annotations
@@ -34,8 +37,8 @@ from engine.primitives.primitive import Primitive
 if TYPE_CHECKING:
     from engine.matching.matcher import LibraryMatcher
 
-#: Libraries (on a grid) kept: as many as the stacked libraries of
-#: :data:`engine.matching.bank_stack.STACK_CACHE_SIZE`, whose arrays they hold.
+#: Libraries (on a grid) kept, as many as the stacked libraries of
+#: :data:`engine.matching.bank_stack.STACK_CACHE_SIZE`.
 LIBRARY_CACHE_SIZE = 2
 
 
@@ -90,18 +93,14 @@ def restore(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> bool:
     matcher._row_costs = list(record.row_costs)
     matcher._offsets = list(record.offsets)
     matcher._calibration = record.calibration
-    matcher._stacks = list(record.stacks)
+    matcher._stacks = [stack.copy() for stack in record.stacks]
     matcher._where = list(record.where)
-    matcher._kept = set(range(len(record.stacks)))
     matcher.primitives = list(primitives)
     return True
 
 
 def keep(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> None:
-    """Record ``matcher``'s state, just after ``primitives`` were added to it empty.
-
-    Its stacks are then shared with the matchers restored from the record.
-    """
+    """Record ``matcher``'s state, just after ``primitives`` were added to it empty."""
     if not _keepable(primitives) or matcher._learned or matcher._rhythmic:
         return
     record = _Record(
@@ -110,10 +109,9 @@ def keep(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> None:
         row_costs=tuple(matcher._row_costs),
         offsets=tuple(matcher._offsets),
         calibration=matcher._calibration,
-        stacks=tuple(matcher._stacks),
+        stacks=tuple(stack.copy() for stack in matcher._stacks),
         where=tuple(matcher._where),
     )
-    matcher._kept = set(range(len(matcher._stacks)))
     with _lock:
         _records.put(_key(matcher, primitives), record)
 

@@ -113,9 +113,6 @@ class LibraryMatcher:
         # primitives grouped by grid and gains: (stack, position in it) per primitive
         self._stacks: list[BankStack | None] = []
         self._where: list[tuple[int, int]] = []
-        # stacks shared with other matchers (engine.matching.library_memo): copied first
-        # by a matcher that appends to them
-        self._kept: set[int] = set()
         # stacks of primitives learned in this run, by stack index: their primitive (to
         # rebuild an evicted stack) and the most recently used ones still built
         self._learned: dict[int, Primitive] = {}
@@ -174,9 +171,6 @@ class LibraryMatcher:
         if s_i is None:
             self._stacks.append(BankStack(entry, model_constants(), learned=self.learned_noise))
             s_i = len(self._stacks) - 1
-        if s_i in self._kept:
-            self._stacks[s_i] = self._stacks[s_i].copy()
-            self._kept.discard(s_i)
         stack = self._stacks[s_i]
         self._append(stack, entry, primitive, len(self.primitives))
         self._where.append((s_i, len(stack) - 1))

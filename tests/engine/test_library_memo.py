@@ -26,7 +26,7 @@ def recording() -> np.ndarray:
 
 def _state(matcher) -> tuple:
     return (
-        [id(s) for s in matcher._stacks],
+        [(len(s), list(s._keys)) for s in matcher._stacks],
         list(matcher._where),
         matcher._calibration.tolist(),
         [c.tolist() for c in matcher._row_costs],
@@ -37,12 +37,15 @@ def test_a_library_met_before_is_restored_with_the_same_state(library, recording
     options = engine.SegmentOptions(learn=False)
     library_memo.clear()
     first = library_matcher(recording, drawing.DT, library, options)
+    assert len(library_memo._records) == 1
     second = library_matcher(recording, drawing.DT, library, options)
-    assert second._kept and _state(second) == _state(first)
+    assert second._stacks[0] is not first._stacks[0]  # a copy of its own
+    assert second._priors[0] is first._priors[0]  # restored, not recomputed
+    assert _state(second) == _state(first)
     library_memo.clear()
     afresh = library_matcher(recording, drawing.DT, library, options)
-    assert not afresh._kept or afresh._stacks[0] is not first._stacks[0]
-    assert _state(afresh)[1:] == _state(first)[1:]
+    assert afresh._priors[0] is first._priors[0]  # the prior memo, not the library's
+    assert _state(afresh) == _state(first)
 
 
 def test_the_same_content_in_another_object_is_not_taken_for_it(library, recording):
@@ -53,15 +56,16 @@ def test_the_same_content_in_another_object_is_not_taken_for_it(library, recordi
     assert matcher.primitives == copies
 
 
-def test_adding_to_a_restored_matcher_leaves_the_kept_stack_alone(library, recording):
+def test_adding_to_a_restored_matcher_leaves_the_kept_state_alone(library, recording):
     options = engine.SegmentOptions(learn=False)
-    library_matcher(recording, drawing.DT, library[:3], options)
+    first = library_matcher(recording, drawing.DT, library[:3], options)
+    first.add(library[3])
     restored = library_matcher(recording, drawing.DT, library[:3], options)
-    kept = restored._stacks[0]
     restored.add(library[3])
-    assert len(kept) == 3 and len(restored._stacks[0]) == 4
+    assert len(restored._stacks[0]) == 4 and len(restored.primitives) == 4
     again = library_matcher(recording, drawing.DT, library[:3], options)
-    assert again._stacks[0] is kept
+    assert len(again._stacks[0]) == 3 and len(again.primitives) == 3
+    assert len(again._row_costs) == 3 and again._calibration.shape == (3,)
 
 
 def test_segmentations_repeated_are_identical(library, recording):
@@ -69,3 +73,6 @@ def test_segmentations_repeated_are_identical(library, recording):
     library_memo.clear()
     runs = [engine.segment(recording, drawing.DT, library, options).to_dict() for _ in range(3)]
     assert runs[0] == runs[1] == runs[2]
+    # a record keeps the primitives' tables, never a stacked library of its own
+    records = list(library_memo._records._items.values())
+    assert records and all(st._stacked is None for r in records for st in r.stacks)
