@@ -26,7 +26,7 @@ import threading
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +34,9 @@ from engine.matching import prior_memo, scoring
 from engine.matching.memo import Memo
 from engine.primitives.primitive import Primitive
 
-if TYPE_CHECKING:
-    from engine.matching.matcher import LibraryMatcher
+#: A :class:`~engine.matching.matcher.LibraryMatcher` (not imported: the matcher imports
+#: this module).
+Matcher = Any
 
 #: Libraries (on a grid) kept, as many as the stacked libraries of
 #: :data:`engine.matching.bank_stack.STACK_CACHE_SIZE`.
@@ -59,7 +60,7 @@ _records: Memo[_Record] = Memo(LIBRARY_CACHE_SIZE)
 _lock = threading.Lock()
 
 
-def _key(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> bytes:
+def _key(matcher: Matcher, primitives: Sequence[Primitive]) -> bytes:
     """Digest of the primitives' identities, the matcher's grid and the constants in force."""
     h = hashlib.blake2b(digest_size=20)
     h.update(np.array([id(p) for p in primitives], dtype=np.uint64).tobytes())
@@ -77,7 +78,7 @@ def _keepable(primitives: Sequence[Primitive]) -> bool:
     return bool(primitives) and not any(p.rhythmic for p in primitives)
 
 
-def restore(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> bool:
+def restore(matcher: Matcher, primitives: Sequence[Primitive]) -> bool:
     """Give the empty ``matcher`` the kept state of ``primitives`` on its grid, if any.
 
     Returns whether it did (else nothing changed).
@@ -99,7 +100,7 @@ def restore(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> bool:
     return True
 
 
-def keep(matcher: LibraryMatcher, primitives: Sequence[Primitive]) -> None:
+def keep(matcher: Matcher, primitives: Sequence[Primitive]) -> None:
     """Record ``matcher``'s state, just after ``primitives`` were added to it empty."""
     if not _keepable(primitives) or matcher._learned or matcher._rhythmic:
         return
