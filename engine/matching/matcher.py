@@ -76,9 +76,8 @@ class LibraryMatcher:
         still_offset: float = 0.0,
     ) -> None:
         self.learned_noise = learned_noise
-        #: samples where the recording is under way, one flag per sample: only a piece
-        #: that starts at one of them may start part-way into a movement (a phase
-        #: offset above ``still_offset``); ``None``: every piece may
+        #: per sample, whether the recording is under way: only a piece starting there may
+        #: start more than ``still_offset`` into a movement (``None``: every piece may)
         self.moving = None if moving is None else np.asarray(moving, dtype=bool)
         self.still_offset = float(still_offset)
         #: score matches with the duration and goal-offset priors of each primitive
@@ -310,29 +309,11 @@ class LibraryMatcher:
     ) -> list[StackFits]:
         """:func:`fit_stack_starts` on the lengths the discrete grid holds; ``-inf`` beyond."""
         short = [np.asarray(lens)[np.asarray(lens) <= self.max_len] for lens in lengths]
+        kw = {"velocities": self.velocity, "p_from": p_from, "moving": self.moving}
+        kw["still_offset"] = self.still_offset
         if all(a.shape[0] == np.shape(b)[0] for a, b in zip(short, lengths, strict=True)):
-            return fit_stack_starts(
-                stack,
-                self.y,
-                starts,
-                lengths,
-                self.scale,
-                velocities=self.velocity,
-                p_from=p_from,
-                moving=self.moving,
-                still_offset=self.still_offset,
-            )
-        fits = fit_stack_starts(
-            stack,
-            self.y,
-            starts,
-            short,
-            self.scale,
-            velocities=self.velocity,
-            p_from=p_from,
-            moving=self.moving,
-            still_offset=self.still_offset,
-        )
+            return fit_stack_starts(stack, self.y, starts, lengths, self.scale, **kw)
+        fits = fit_stack_starts(stack, self.y, starts, short, self.scale, **kw)
         out = []
         for f, lens in zip(fits, lengths, strict=True):
             lens = np.asarray(lens)

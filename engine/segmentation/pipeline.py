@@ -65,21 +65,17 @@ OVERLAP_SHARE = 0.4
 #: median ~0.2; on Table 2 (seeds 0-2, 120 sequences per variant) 0.4 and 0.5 act alike,
 #: 0.6 starts to refuse real new movements.
 VERIFY_MISFIT: float | None = 1.0
-#: Look for a new movement performed twice in a row inside a new piece
-#: (:func:`engine.segmentation.repeats.first_repetition`).
+#: Look for a new movement done twice in a row inside a new piece (`repeats.py`).
 SPLIT_REPEATS = True
 #: Still stretches join the neighbouring segment (:mod:`engine.segmentation.rests`).
 MERGE_RESTS = True
 #: A primitive learned in the run may not take a piece that the given library fits with
 #: a misfit below this (see :class:`engine.matching.matcher.LibraryMatcher`).
 LOCK_MISFIT: float | None = 0.5
-#: A piece that starts at a stop (:func:`engine.segmentation.cut_prior.stopped_at`) is
-#: fitted from the start of each movement only, never part-way into one: a DMP starts at
-#: rest, and a movement that is already under way has not stopped. Without the rule a
-#: wave was explained by the middle of a double wave (the drawing task's squiggle-hi by
-#: squiggle-long, its mirror image), see docs/decisions.md.
+#: A piece that starts at a stop (:func:`~engine.segmentation.cut_prior.stopped_at`) is
+#: fitted at most ``STILL_OFFSET`` (a movement's slow start) into a movement: one under
+#: way has not stopped (docs/decisions.md: squiggle-hi was the middle of squiggle-long).
 OFFSETS_ONLY_MOVING = True
-#: ... except for offsets up to this share of the movement (its slow start).
 STILL_OFFSET = 0.07
 
 
@@ -263,10 +259,12 @@ def library_matcher(
     """
     window = segment_window(library, options) if window is None else window
     velocity = smoothed_velocity(y, dt) if velocity is None else velocity
+    # Pieces that start part-way into a movement (co-articulation) only in the global
+    # search: its per-segment penalty keeps such partial fits from splitting whole
+    # movements, the greedy rule has no such brake.
     offsets = PHASE_OFFSETS if options.search == "global" else (0.0,)
-    moving = None
-    if OFFSETS_ONLY_MOVING and len(offsets) > 1:
-        moving = ~stopped_at(velocity, np.arange(y.shape[0]), dt)
+    ruled = OFFSETS_ONLY_MOVING and len(offsets) > 1
+    moving = ~stopped_at(velocity, np.arange(y.shape[0]), dt) if ruled else None
     matcher = LibraryMatcher(
         y,
         dt,
@@ -275,9 +273,6 @@ def library_matcher(
         max_duration=window.discrete,
         rhythmic_max_duration=window.longest,
         durations=window.durations,
-        # Pieces that start part-way into a movement (co-articulation) only in the global
-        # search: its per-segment penalty keeps such partial fits from splitting whole
-        # movements, the greedy rule has no such brake.
         phase_offsets=offsets,
         velocity=velocity,
         moving=moving,
