@@ -182,19 +182,20 @@ def fit_stack_starts(
     list of StackFits
         One per start, arrays of shape (n_prim, n_ends_of_that_start, ...).
     """
-    groups: list[tuple[list[int], FloatArray | None]] = [(list(range(len(starts))), None)]
-    if moving is not None and np.any(stack.phase0 > still_offset):
-        still = [i for i, a in enumerate(starts) if not moving[a]]
-        if still:
-            kept = np.where(stack.phase0 > still_offset, np.inf, stack.arrays()["row_cost"])
-            under_way = [i for i, a in enumerate(starts) if moving[a]]
-            groups = [(under_way, None), (still, kept)]
-    out: list[StackFits | None] = [None] * len(starts)
-    for members, row_cost in groups:
+    # starts at a stop are fitted with the rows beyond ``still_offset`` at infinite cost
+    ruled = moving is not None and bool(np.any(stack.phase0 > still_offset))
+    under_way = [bool(moving[a]) if ruled else True for a in starts]
+    still_cost = (
+        np.where(stack.phase0 > still_offset, np.inf, stack.arrays()["row_cost"])
+        if ruled and not all(under_way)
+        else None
+    )
+    out: list[StackFits] = [None] * len(starts)  # type: ignore[list-item]
+    for group, row_cost in ((True, None), (False, still_cost)):
+        members = [i for i, w in enumerate(under_way) if w is group]
         if not members:
             continue
-        lens_of = [lengths[i] for i in members]
-        n_max = max((int(np.max(lens)) for lens in lens_of if len(lens)), default=1)
+        n_max = max((int(np.max(lengths[i])) for i in members if len(lengths[i])), default=1)
         batch = start_batch(stack, n_max)
         for c in range(0, len(members), batch):
             part = members[c : c + batch]
@@ -210,7 +211,7 @@ def fit_stack_starts(
             )
             for i, f in zip(part, fits, strict=True):
                 out[i] = f
-    return out  # type: ignore[return-value]
+    return out
 
 
 def _fit_batch(
