@@ -11,7 +11,7 @@ are fitted to the completed trajectory; the per-sample model evidence of that fi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -129,4 +129,6 @@ def learn_primitive(
         kind="discrete",
     )
     n = np.full(prim.n_dof, DEFAULT_NOISE) if noise is None else np.asarray(noise, dtype=float)
-    return prim.with_(noise=n, template=np.asarray(y, dtype=float))
+    # the piece starts where the search cut it, not where a person marked a start
+    demos = None if prim.demonstrations is None else replace(prim.demonstrations, start_speeds=None)
+    return prim.with_(noise=n, template=np.asarray(y, dtype=float), demonstrations=demos)

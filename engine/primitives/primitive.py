@@ -49,6 +49,13 @@ class Demonstrations:
         The residual measured on demonstrations left out of the fit (near-copies left
         out together; see :mod:`engine.primitives.calibration`), like ``residual``;
         ``None`` when they could not be split.
+    start_speeds : ndarray, shape (n_sources,), or None
+        Speed at the first sample of each original demonstration over its largest speed
+        (dimensionless, 0 for one that starts at rest): where the person who cut the
+        demonstrations puts the start of this movement. ``None`` when unknown (a learned
+        primitive, a document exported before it was kept); reported cuts then stay
+        where the recording's speed puts them (see
+        :func:`engine.segmentation.cut_prior.follow_starts`).
     """
 
     durations: FloatArray
@@ -57,6 +64,7 @@ class Demonstrations:
     residual: FloatArray
     repetitions: NDArray[np.int64]
     held_out: FloatArray | None = None
+    start_speeds: FloatArray | None = None
 
     def __post_init__(self) -> None:
         d = np.asarray(self.durations, dtype=float).reshape(-1)
@@ -88,6 +96,13 @@ class Demonstrations:
                     f"demonstrations.held_out must be {r.shape[0]} finite values >= 0"
                 )
             object.__setattr__(self, "held_out", h)
+        if self.start_speeds is not None:
+            v = np.asarray(self.start_speeds, dtype=float).reshape(-1)
+            if v.shape[0] < 1 or not np.all(np.isfinite(v)) or np.any(v < 0):
+                raise InvalidPrimitiveError(
+                    "demonstrations.start_speeds must be one or more finite values >= 0"
+                )
+            object.__setattr__(self, "start_speeds", v)
         for name, arr in (
             ("durations", d),
             ("offsets", o),
@@ -109,6 +124,13 @@ class Demonstrations:
         return float(max(1.0, np.mean(ratio)))
 
     @property
+    def start_speed(self) -> float | None:
+        """The median of ``start_speeds``; ``None`` without them."""
+        if self.start_speeds is None:
+            return None
+        return float(np.median(self.start_speeds))
+
+    @property
     def repeated(self) -> bool:
         """Whether the primitive is the unit of a repeated movement."""
         return bool(np.any(self.repetitions > 1))
@@ -122,6 +144,7 @@ class Demonstrations:
             "residual": self.residual.tolist(),
             "repetitions": self.repetitions.tolist(),
             "held_out": None if self.held_out is None else self.held_out.tolist(),
+            "start_speeds": None if self.start_speeds is None else self.start_speeds.tolist(),
         }
 
     @classmethod
@@ -141,6 +164,11 @@ class Demonstrations:
             repetitions=np.asarray(doc.get("repetitions", [1] * durations.size), dtype=np.int64),
             held_out=(
                 None if doc.get("held_out") is None else np.asarray(doc["held_out"], dtype=float)
+            ),
+            start_speeds=(
+                None
+                if doc.get("start_speeds") is None
+                else np.asarray(doc["start_speeds"], dtype=float)
             ),
         )
 

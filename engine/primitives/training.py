@@ -35,6 +35,8 @@ CROSS_VALIDATE = True
 ALIGN = False
 #: Smallest relative noise variance a primitive may carry.
 MIN_NOISE = 1e-8
+#: Smoothing window (s) of the speed :func:`start_speeds` measures.
+START_SMOOTHING = 0.15
 
 
 def demonstration_noise(
@@ -81,6 +83,38 @@ def demonstration_stats(
             [1] * len(demos) if repetitions is None else list(repetitions), dtype=np.int64
         ),
     )
+
+
+def start_speeds(demonstrations: Sequence[FloatArray], dt: float) -> FloatArray:
+    """How fast each demonstration already moves at its first sample, over its peak speed.
+
+    The speed (norm of :func:`~engine.kinematics.smoothed_velocity` with
+    :data:`START_SMOOTHING`) is taken with the first position held for the smoothing
+    window before the start, so that a demonstration that starts at rest measures
+    about 0 even with sensor noise (the filter's edge fit amplifies noise: 0.06-0.2 on
+    the synthetic demonstrations, which all start at rest). A held start turns a moving
+    start into a step in velocity, which the symmetric filter halves: the value is
+    twice what it measures there. A demonstration that does not move gets 0.
+
+    Returns
+    -------
+    ndarray, shape (n_demos,)
+    """
+    hold = int(round(START_SMOOTHING / dt)) + 2
+    out = []
+    for d in demonstrations:
+        d = np.asarray(d, dtype=float)
+        held = np.vstack([np.repeat(d[:1], hold, axis=0), d])
+        speed = np.linalg.norm(smoothed_velocity(held, dt, smoothing=START_SMOOTHING), axis=1)
+        top = float(np.max(speed[hold:]))
+        out.append(min(1.0, 2.0 * float(speed[hold]) / top) if top > 0 else 0.0)
+    return np.asarray(out)
+
+
+def _with_start_speeds(primitive: Primitive, speeds: FloatArray) -> Primitive:
+    if primitive.demonstrations is None:
+        return primitive
+    return primitive.with_(demonstrations=replace(primitive.demonstrations, start_speeds=speeds))
 
 
 def _relative_residual(
@@ -163,15 +197,17 @@ def train_primitive(
         raise InvalidTrajectoryError(
             f"kind must be 'auto', 'discrete', 'rhythmic' or 'units', got {kind!r}"
         )
+    starts = start_speeds(demos, dt)
     repetitions = None
     units = split_repeated(demos, dt) if kind != "discrete" else None
     if units is None and kind in ("rhythmic", "units"):
         raise InvalidTrajectoryError("the demonstrations repeat no unit that could be found")
     if units is not None and kind in ("auto", "rhythmic"):
         try:
-            return _train_rhythmic(
+            rhythmic = _train_rhythmic(
                 demos, dt, name=name, key=key, origin=origin, template_index=template_index
             )
+            return _with_start_speeds(rhythmic, starts)
         except InvalidTrajectoryError:
             if kind == "rhythmic":
                 raise
@@ -218,6 +254,7 @@ def train_primitive(
         held = held_out_residual(demos, groups, residual)
     if held is not None:
         stats = replace(stats, held_out=np.sqrt(held))
+    stats = replace(stats, start_speeds=starts)
     return prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats)
 
 

@@ -29,6 +29,8 @@ shapes alike).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import maximum_filter1d
@@ -45,6 +47,11 @@ PAUSE_RATIO = 0.1
 DIP_RADIUS = 0.15
 #: ... if its speed ratio is below this (a dip; higher ratios: no dip, no move).
 DIP_RATIO = 0.2
+#: A primitive whose demonstrations start at a median speed below this share of their
+#: peak starts at rest: cuts before it stay (:func:`follow_starts`).
+START_SPEED_MIN = 0.2
+#: Farthest a cut moves forward to a primitive's demonstrated start speed, in seconds.
+START_REACH = 1.0
 
 
 def speed_ratio(
@@ -175,4 +182,57 @@ def snap_to_dips(
         m = lo + int(np.argmin(speed[lo : hi + 1]))
         if _ratio(speed, top, np.array([m]))[0] < dip:
             out[i] = m
+    return out
+
+
+def follow_starts(
+    cuts: list[int],
+    starts: Sequence[float | None],
+    same: Sequence[bool],
+    velocity: FloatArray,
+    dt: float,
+    *,
+    reach: float | None = None,
+) -> list[int]:
+    """Move each inner cut forward to where its next movement was demonstrated to start.
+
+    A primitive records how fast its demonstrations were already moving at their first
+    sample (:attr:`engine.Demonstrations.start_speed`, a share of each one's peak
+    speed): 0 for movements cut at rest, more when the person who cut them starts a
+    phase at tool contact or once a movement is under way. A cut before a piece of such
+    a primitive moves forward to the first sample whose speed reaches that share of the
+    next segment's peak speed, at most ``reach`` seconds (default :data:`START_REACH`)
+    and before the next cut; it stays where the speed never gets there. Cuts between two
+    pieces of one primitive (``same[i]``: a run of repetitions) and before primitives
+    that start at rest (below :data:`START_SPEED_MIN`, or unknown) stay.
+
+    Parameters
+    ----------
+    cuts : list of int, length n_pieces + 1
+        Reported boundaries; ``cuts[i]`` starts piece ``i``.
+    starts : sequence of float or None, length n_pieces
+        The start speed of each piece's primitive.
+    same : sequence of bool, length n_pieces
+        Whether piece ``i`` has the primitive of piece ``i - 1``.
+    velocity : ndarray, shape (n_samples, n_dof)
+
+    Returns
+    -------
+    list of int
+    """
+    reach_n = int(round((START_REACH if reach is None else reach) / dt))
+    speed = np.linalg.norm(velocity, axis=1)
+    out = list(cuts)
+    for i in range(1, len(out) - 1):
+        share = starts[i]
+        if share is None or not share >= START_SPEED_MIN or same[i]:
+            continue
+        a, b = out[i], out[i + 1]
+        if b - a < 2:
+            continue
+        top = float(np.max(speed[a : b + 1]))
+        hi = min(b - 1, a + reach_n)
+        above = np.nonzero(speed[a : hi + 1] >= share * top)[0]
+        if above.size:
+            out[i] = a + int(above[0])
     return out

@@ -26,7 +26,7 @@ from engine.segmentation import search
 from engine.segmentation.candidates import local_minima
 from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
 from engine.segmentation.confidence import piece_confidence
-from engine.segmentation.cut_prior import cut_costs, snap_to_dips, stopped_at
+from engine.segmentation.cut_prior import cut_costs, follow_starts, snap_to_dips, stopped_at
 from engine.segmentation.dtw import dtw_segment
 from engine.segmentation.repeats import first_repetition
 from engine.segmentation.rests import merge_rests
@@ -214,6 +214,16 @@ def segment(
 
     else:
         cuts = nodes_of
+    cuts = follow_starts(
+        cuts,
+        [
+            _start_speed(matcher.primitives[p.primitive]) if p.primitive >= 0 else None
+            for p in pieces
+        ],
+        [i > 0 and p.primitive == pieces[i - 1].primitive for i, p in enumerate(pieces)],
+        matcher.velocity,
+        dt,
+    )
     segs = []
     for i, p in enumerate(pieces):
         prim = matcher.primitives[p.primitive]
@@ -413,6 +423,11 @@ def _evidence_end(matcher, nodes, start, params, options) -> int:
         [piece_evidence(matcher.y[start : e + 1], params.dt, n_basis=options.n_basis) for e in ends]
     )
     return int(ends[int(np.argmax(ev))])
+
+
+def _start_speed(primitive: Primitive) -> float | None:
+    demos = primitive.demonstrations
+    return None if demos is None else demos.start_speed
 
 
 def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:

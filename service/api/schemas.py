@@ -139,6 +139,12 @@ class DemonstrationsSummary(BaseModel):
         description="The same residual on demonstrations left out of the fit (null when "
         "they could not be split)"
     )
+    start_speed: float | None = Field(
+        default=None,
+        description="Median speed at the demonstrations' first sample over their peak "
+        "speed (0: they start at rest); cuts before this primitive move to where the "
+        "recording reaches it. Null for a learned primitive or an older document",
+    )
 
 
 class PrimitivePublic(BaseModel):
@@ -161,6 +167,7 @@ class PrimitivePublic(BaseModel):
                         "repetitions": [1, 1, 1, 1, 1, 1, 1, 1, 1, 1],
                         "residual": [0.012, 0.015],
                         "held_out": [0.02, 0.022],
+                        "start_speed": 0.01,
                     },
                     "created_at": "2025-01-01T12:00:00.000000Z",
                 }
