@@ -240,3 +240,24 @@ def test_one_wiping_fold_with_learning_off_reports_every_field(tmp_path: Path) -
     assert len(outcome["cuts"]) == 2 and all(c["error"] is not None for c in outcome["cuts"])
     assert outcome["predicted"][0]["t_start"] == 0.0
     assert outcome["predicted"][-1]["t_end"] == pytest.approx(outcome["truth"][-1]["t_end"])
+
+
+_CARROT = missing_reason(data_dir(), ["carrot"])
+#: Floors of the carrot task with learning off, measured at 36/36 labels and 19/24 cuts
+#: within 0.2 s (``python -m benchmarks.real --tasks carrot --rows learn-off``): set a
+#: cut under so that only a real loss fails. Cuts sat at 14/24 before they followed the
+#: demonstrations' start speeds (``engine.segmentation.cut_prior.follow_starts``).
+CARROT_LABELS_MIN = 36
+CARROT_CUTS_MIN = 18
+
+
+@pytest.mark.skipif(_CARROT is not None, reason=f"real demonstrations absent: {_CARROT}")
+def test_carrot_with_learning_off_keeps_its_labels_and_cuts(tmp_path: Path) -> None:
+    """Every session held out in turn: the phases' labels, and the cuts where the
+    labeller put them (after the pause that ends the reach)."""
+    path = tmp_path / "real.json"
+    assert real.main(["--tasks", "carrot", "--rows", "learn-off", "--json", str(path)]) == 0
+    (row,) = json.loads(path.read_text())["tasks"]["carrot"]["rows"]
+    assert (row["phases"], row["cuts"]) == (36, 24)
+    assert row["labels_correct"] >= CARROT_LABELS_MIN
+    assert row["cuts_correct"] >= CARROT_CUTS_MIN
