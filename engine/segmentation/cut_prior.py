@@ -47,6 +47,12 @@ PAUSE_RATIO = 0.1
 DIP_RADIUS = 0.15
 #: ... if its speed ratio is below this (a dip; higher ratios: no dip, no move).
 DIP_RATIO = 0.2
+#: A full stop (speed ratio below :data:`PAUSE_RATIO`) within this many seconds of a
+#: node takes the cut before any dip nearer by: where movements pause, the boundary is
+#: the pause, and the candidate the search chose can sit a little off it. 0.3 s chosen
+#: on seeds 0-9, checked on 10-19 and on the real demonstrations, see docs/decisions.md
+#: (cut_prior.py, cuts to a stop); ``None`` turns it off.
+STOP_RADIUS: float | None = 0.3
 #: A primitive whose demonstrations start at a median speed below this share of their
 #: peak starts at rest: cuts before it stay (:func:`follow_starts`).
 START_SPEED_MIN = 0.2
@@ -148,14 +154,16 @@ def snap_to_dips(
     radius: float | None = None,
     dip: float | None = None,
 ) -> list[int]:
-    """Move each inner cut to the speed minimum near its node, where the speed dips.
+    """Move each inner cut to a stop near its node, or else to a speed dip nearer by.
 
     Two movements blended by adding their velocities slow down where one hands over to
     the other; when they are alike that is the middle of their overlap, where the
     boundary lies. So the cut reported for node ``nodes[i]`` becomes the slowest sample
     within ``radius`` seconds of it (and strictly between the neighbouring cuts) if the
     speed there is a dip (:func:`speed_ratio` below ``dip``). Where it is not, movements
-    blend without slowing and the cut stays.
+    blend without slowing and the cut stays. Before that, if the slowest sample within
+    :data:`STOP_RADIUS` seconds is a full stop (:func:`is_stop`), the cut goes there:
+    movements that pause between each other are cut at the pause.
 
     Parameters
     ----------
@@ -173,15 +181,19 @@ def snap_to_dips(
     dip = DIP_RATIO if dip is None else dip
     out = list(cuts)
     speed, top = _speed_and_peak(velocity, dt, WINDOW)
-    r = int(round(radius / dt))
+    reaches = [(int(round(radius / dt)), lambda ratio: ratio < dip)]
+    if STOP_RADIUS is not None:
+        reaches.insert(0, (int(round(STOP_RADIUS / dt)), is_stop))
     for i in range(1, len(out) - 1):
-        lo = max(out[i - 1] + 1, int(nodes[i]) - r)
-        hi = min(out[i + 1] - 1, int(nodes[i]) + r)
-        if hi < lo:
-            continue
-        m = lo + int(np.argmin(speed[lo : hi + 1]))
-        if _ratio(speed, top, np.array([m]))[0] < dip:
-            out[i] = m
+        for r, accept in reaches:
+            lo = max(out[i - 1] + 1, int(nodes[i]) - r)
+            hi = min(out[i + 1] - 1, int(nodes[i]) + r)
+            if hi < lo:
+                continue
+            m = lo + int(np.argmin(speed[lo : hi + 1]))
+            if accept(_ratio(speed, top, np.array([m]))[0]):
+                out[i] = m
+                break
     return out
 
 

@@ -138,8 +138,26 @@ def test_cut_stays_where_the_speed_does_not_dip():
     assert snap_to_dips([0, 150, 299], [0, 150, 299], v, DT) == [0, 150, 299]
 
 
+def test_cut_moves_to_a_stop_beyond_the_dip_radius():
+    """Two reaches end to end stop at sample 100: a node 0.25 s into the second reach,
+    out of the dip radius, still has its cut moved to the stop."""
+    y = _reaches(2, 0.0)
+    v = _velocity(y)
+    assert cut_prior.STOP_RADIUS is not None and cut_prior.STOP_RADIUS >= 0.25
+    out = snap_to_dips([0, 125, y.shape[0] - 1], [0, 125, y.shape[0] - 1], v, DT)
+    assert abs(out[1] - 100) <= 1
+
+
+def test_without_the_stop_radius_a_stop_beyond_the_dip_radius_is_not_reached(monkeypatch):
+    monkeypatch.setattr(cut_prior, "STOP_RADIUS", None)
+    y = _reaches(2, 0.0)
+    v = _velocity(y)
+    out = snap_to_dips([0, 125, y.shape[0] - 1], [0, 125, y.shape[0] - 1], v, DT, radius=0.15)
+    assert abs(out[1] - 100) > 5
+
+
 def test_cut_stays_out_of_reach_of_a_far_dip():
-    """A stop 0.5 s away from the node is beyond the radius: the cut does not jump."""
+    """A stop 0.5 s away from the node is beyond both radii: the cut does not jump."""
     y = _reaches(2, 0.0)
     v = _velocity(y)
     out = snap_to_dips([0, 150, y.shape[0] - 1], [0, 150, y.shape[0] - 1], v, DT, radius=0.15)
