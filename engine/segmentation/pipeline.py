@@ -26,9 +26,10 @@ from engine.segmentation import search
 from engine.segmentation.candidates import local_minima
 from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
 from engine.segmentation.confidence import piece_confidence
-from engine.segmentation.cut_prior import cut_costs, follow_starts, snap_to_dips, stopped_at
+from engine.segmentation.cut_prior import cut_costs, stopped_at
 from engine.segmentation.dtw import dtw_segment
 from engine.segmentation.repeats import first_repetition
+from engine.segmentation.reported_cuts import reported_cuts
 from engine.segmentation.rests import merge_rests
 from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
 from engine.segmentation.search import (
@@ -51,12 +52,6 @@ Progress = Callable[[float], None]
 
 #: Most primitives one run may learn.
 MAX_LEARNED = 20
-#: Where in the fitted overlap of two co-articulated movements the cut is reported, as
-#: a fraction of the previous movement's unfinished tail. The true cut is the overlap's
-#: middle; 0.4 rather than 0.5 because the fitted tail overestimates the overlap: on the
-#: Table 2 sequences of seed 0 it gives co-articulated 15/20, 94 cuts (0.5: 13/20, 92),
-#: and it is as good or better on seed 1 (9/20, 82 both) and on LASA (80 -> 82 cuts).
-OVERLAP_SHARE = 0.4
 #: A new piece may not lie wholly in samples that the search without new pieces explains
 #: with library pieces of misfit (reduced chi-square) below this. Such a "new" piece only
 #: won because one piece across a blend of two library movements is cheaper than a cut
@@ -204,25 +199,8 @@ def segment(
         pieces = _greedy(matcher, nodes, params, options, learn, progress, n)
     if options.refine:
         pieces = refine_cuts(matcher, pieces, params)
-    # The greedy search ends pieces early by design (it takes the longest piece that
-    # stays well explained), so its covers say nothing about an overlap: nodes as they are.
-    nodes_of = [int(p.start) for p in pieces] + [int(pieces[-1].end)]
-    if options.search == "global":
-        inner = np.array(nodes_of[1:-1], dtype=np.int64)
-        cuts = overlap_cuts(pieces, dt, stopped=stopped_at(matcher.velocity, inner, dt))
-        cuts = snap_to_dips(cuts, nodes_of, matcher.velocity, dt)
-
-    else:
-        cuts = nodes_of
-    cuts = follow_starts(
-        cuts,
-        [
-            _start_speed(matcher.primitives[p.primitive]) if p.primitive >= 0 else None
-            for p in pieces
-        ],
-        [i > 0 and p.primitive == pieces[i - 1].primitive for i, p in enumerate(pieces)],
-        matcher.velocity,
-        dt,
+    cuts = reported_cuts(
+        pieces, matcher.primitives, matcher.velocity, dt, overlaps=options.search == "global"
     )
     segs = []
     for i, p in enumerate(pieces):
@@ -425,51 +403,10 @@ def _evidence_end(matcher, nodes, start, params, options) -> int:
     return int(ends[int(np.argmax(ev))])
 
 
-def _start_speed(primitive: Primitive) -> float | None:
-    demos = primitive.demonstrations
-    return None if demos is None else demos.start_speed
-
-
 def _borrowed_noise(library: Sequence[Primitive]) -> FloatArray | None:
     if not library:
         return None
     return np.median(np.stack([p.noise for p in library]), axis=0)
-
-
-def overlap_cuts(
-    pieces: Sequence[Piece], dt: float, *, stopped: NDArray[np.bool_] | None = None
-) -> list[int]:
-    """Boundaries to report: the search's nodes, moved into co-articulation overlaps.
-
-    When a piece starts at the very beginning of its movement (``phase0 = 0``) while the
-    previous piece's fitted movement is not finished at that node (it covers less than
-    all of its duration), the two movements overlap from the node to the previous
-    movement's fitted end, ``(1 - cover) / tau`` later. The cut is reported at the
-    middle of that overlap, which is where the fixtures (and a person marking the
-    recording) put the boundary of co-articulated movements; with movements joined end
-    to end the cover is about 1 and the node stays. Where the recording is at a stop
-    (``stopped[i]`` for the end of piece ``i``; see :mod:`engine.segmentation.cut_prior`) the two
-    movements do not overlap and the node stays too: a learned primitive's completed
-    trajectory runs past the end of the piece it was learned from, so its cover there
-    is below 1 without any overlap.
-
-    Returns
-    -------
-    list of int, length ``len(pieces) + 1``
-        ``cuts[i]`` is where piece ``i`` is reported to start, ``cuts[-1]`` the last end.
-    """
-    cuts = [int(p.start) for p in pieces] + [int(pieces[-1].end)] if pieces else [0]
-    for i in range(len(pieces) - 1):
-        prev, nxt = pieces[i], pieces[i + 1]
-        if prev.tau <= 0 or nxt.tau <= 0 or nxt.phase0 != 0.0:
-            continue
-        if stopped is not None and stopped[i]:
-            continue
-        node = int(prev.end)
-        cover = prev.phase0 + prev.tau * (node - prev.start) * dt
-        tail = max(0.0, (1.0 - cover) / prev.tau / dt)  # samples to the previous end
-        cuts[i + 1] = min(int(round(node + OVERLAP_SHARE * tail)), int(nxt.end) - 1)
-    return cuts
 
 
 def _segment_of(

@@ -101,9 +101,9 @@ class Segment:
     fraction of the movement already done at ``fit_start`` (co-articulation).
     ``fit_start`` is the sample where the fitted start state applies: the piece the search
     chose begins there; ``start`` lies later when the cut was moved to the middle of the
-    overlap of two co-articulated movements (see :func:`engine.segmentation.pipeline.overlap_cuts`),
-    and a few samples either side when it was moved to a speed dip
-    (:func:`engine.segmentation.cut_prior.snap_to_dips`). ``None`` means ``start``.
+    overlap of two co-articulated movements or to where the primitive's demonstrations
+    start, and a few samples either side when it was moved to a stop or a speed dip (see
+    :mod:`engine.segmentation.reported_cuts`). ``None`` means ``start``.
     ``fit_end`` is the last sample of the piece the primitive was fitted to (``None``:
     ``end - 1``); a segment reported to end later also holds a rest that followed it
     (:mod:`engine.segmentation.rests`).

@@ -1,6 +1,6 @@
 """Cuts reported in the middle of co-articulation overlaps.
 
-(:func:`engine.segmentation.pipeline.overlap_cuts`)
+(:func:`engine.segmentation.reported_cuts.overlap_cuts`)
 """
 
 from __future__ import annotations
@@ -10,8 +10,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from engine.segmentation.pipeline import OVERLAP_SHARE, overlap_cuts, segment
+from engine.segmentation.pipeline import segment
 from engine.segmentation.replay import reproduce_segment
+from engine.segmentation.reported_cuts import OVERLAP_SHARE, overlap_cuts
 from engine.segmentation.search import Piece
 from fixtures.sequences import make_sequence
 
