@@ -309,8 +309,12 @@ class LibraryMatcher:
     ) -> list[StackFits]:
         """:func:`fit_stack_starts` on the lengths the discrete grid holds; ``-inf`` beyond."""
         short = [np.asarray(lens)[np.asarray(lens) <= self.max_len] for lens in lengths]
-        kw = {"velocities": self.velocity, "p_from": p_from, "moving": self.moving}
-        kw["still_offset"] = self.still_offset
+        kw = {
+            "velocities": self.velocity,
+            "p_from": p_from,
+            "moving": self.moving,
+            "still_offset": self.still_offset,
+        }
         if all(a.shape[0] == np.shape(b)[0] for a, b in zip(short, lengths, strict=True)):
             return fit_stack_starts(stack, self.y, starts, lengths, self.scale, **kw)
         fits = fit_stack_starts(stack, self.y, starts, short, self.scale, **kw)

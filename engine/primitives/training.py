@@ -254,8 +254,8 @@ def train_primitive(
         held = held_out_residual(demos, groups, residual)
     if held is not None:
         stats = replace(stats, held_out=np.sqrt(held))
-    stats = replace(stats, start_speeds=starts)
-    return prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats)
+    prim = prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats)
+    return _with_start_speeds(prim, starts)
 
 
 def _train_rhythmic(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import statistics
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -77,16 +78,12 @@ def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary 
         repetitions=repetitions,
         residual=[float(r) for r in demos.get("residual", [])],
         held_out=None if held_out is None else [float(h) for h in held_out],
-        start_speed=_median(demos.get("start_speeds")),
+        start_speed=(
+            statistics.median(float(v) for v in demos["start_speeds"])
+            if demos.get("start_speeds")
+            else None
+        ),
     )
-
-
-def _median(values: Any) -> float | None:
-    if not values:
-        return None
-    ordered = sorted(float(v) for v in values)
-    mid = len(ordered) // 2
-    return ordered[mid] if len(ordered) % 2 else (ordered[mid - 1] + ordered[mid]) / 2
 
 
 def summary_document(record: PrimitiveRecord) -> PrimitivePublic:
