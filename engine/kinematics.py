@@ -19,10 +19,19 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 from scipy.linalg import lstsq
-from scipy.ndimage import convolve1d
+from scipy.ndimage import convolve1d, maximum_filter1d
 from scipy.signal import savgol_coeffs
 
 FloatArray = NDArray[np.float64]
+
+#: Half-width, in seconds, of the window whose largest speed a sample's speed is
+#: compared with (:func:`speed_ratio`).
+STOP_WINDOW = 0.3
+#: A sample whose speed ratio is below this is at a full stop.
+STOP_RATIO = 0.1
+#: A stop is inside a movement when the path on each side of it spans at least this
+#: share of the movement's extent (:func:`inner_stops`).
+INNER_SHARE = 0.1
 
 
 @functools.lru_cache(maxsize=32)
@@ -164,3 +173,72 @@ def _local_minima(h: FloatArray) -> NDArray[np.int64]:
         else:
             i += 1
     return out[:n_out].copy()
+
+
+def speed_and_peak(
+    velocity: FloatArray, dt: float, window: float = STOP_WINDOW
+) -> tuple[FloatArray, FloatArray]:
+    """Speed per sample and the largest speed within ``window`` seconds of each sample.
+
+    Parameters
+    ----------
+    velocity : ndarray, shape (n_samples, n_dof)
+
+    Returns
+    -------
+    (ndarray, ndarray), each shape (n_samples,)
+    """
+    speed = np.linalg.norm(np.asarray(velocity, dtype=float), axis=1)
+    half = max(1, int(round(window / dt)))
+    return speed, maximum_filter1d(speed, size=2 * half + 1, mode="nearest")
+
+
+def speed_ratio(
+    velocity: FloatArray, samples: NDArray[np.int64], dt: float, window: float = STOP_WINDOW
+) -> FloatArray:
+    """Speed at each of ``samples`` over the largest speed within ``window`` s of it.
+
+    Returns
+    -------
+    ndarray, shape (n_samples_asked,)
+        In [0, 1]; 0 where the window does not move at all.
+    """
+    speed, top = speed_and_peak(velocity, dt, window)
+    return ratio_at(speed, top, np.asarray(samples, dtype=np.int64))
+
+
+def ratio_at(speed: FloatArray, top: FloatArray, idx: NDArray[np.int64]) -> FloatArray:
+    """``speed[idx] / top[idx]`` (0 where ``top`` is 0)."""
+    at, peak = speed[idx], top[idx]
+    return np.divide(at, peak, out=np.zeros_like(at), where=peak > 0)
+
+
+def inner_stops(y: FloatArray, dt: float) -> int:
+    """Pauses of a movement on its way: full stops with movement before and after.
+
+    A stop is a local minimum of :func:`velocity_profile` whose :func:`speed_ratio` is
+    below :data:`STOP_RATIO`. It is inside the movement when the path before it and the
+    path after it each span at least :data:`INNER_SHARE` of the movement's extent (a
+    movement that starts or ends at rest stops there too); stops less than
+    ``2 * STOP_WINDOW`` seconds apart are one pause.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n_samples, n_dof)
+        Positions sampled every ``dt`` seconds.
+    """
+    y = np.asarray(y, dtype=float)
+    v = smoothed_velocity(y, dt)
+    mins = local_minima(velocity_profile(v, dt))
+    mins = mins[speed_ratio(v, mins, dt) < STOP_RATIO] if mins.shape[0] else mins
+    extent = float(np.max(np.ptp(y, axis=0))) if y.shape[0] else 0.0
+    pauses, last = 0, None
+    for m in mins:
+        before = float(np.max(np.ptp(y[: m + 1], axis=0)))
+        after = float(np.max(np.ptp(y[m:], axis=0)))
+        if min(before, after) < INNER_SHARE * extent:
+            continue
+        if last is None or (m - last) * dt >= 2 * STOP_WINDOW:
+            pauses += 1
+        last = int(m)
+    return pauses

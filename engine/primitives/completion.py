@@ -129,6 +129,10 @@ def learn_primitive(
         kind="discrete",
     )
     n = np.full(prim.n_dof, DEFAULT_NOISE) if noise is None else np.asarray(noise, dtype=float)
-    # the piece starts where the search cut it, not where a person marked a start
-    demos = None if prim.demonstrations is None else replace(prim.demonstrations, start_speeds=None)
+    # the piece starts and ends where the search cut it, not where a person marked it
+    demos = (
+        None
+        if prim.demonstrations is None
+        else replace(prim.demonstrations, start_speeds=None, inner_stops=None)
+    )
     return prim.with_(noise=n, template=np.asarray(y, dtype=float), demonstrations=demos)

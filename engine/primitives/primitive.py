@@ -56,6 +56,11 @@ class Demonstrations:
         primitive, a document exported before it was kept); reported cuts then stay
         where the recording's speed puts them (see
         :func:`engine.segmentation.cut_prior.follow_starts`).
+    inner_stops : ndarray of int, shape (n_sources,), or None
+        Full stops inside each original demonstration, away from its ends
+        (:func:`engine.kinematics.inner_stops`): whether this movement pauses on its way.
+        ``None`` when unknown (a learned primitive, a document exported before it was
+        kept).
     """
 
     durations: FloatArray
@@ -65,6 +70,7 @@ class Demonstrations:
     repetitions: NDArray[np.int64]
     held_out: FloatArray | None = None
     start_speeds: FloatArray | None = None
+    inner_stops: NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
         d = np.asarray(self.durations, dtype=float).reshape(-1)
@@ -103,6 +109,11 @@ class Demonstrations:
                     "demonstrations.start_speeds must be one or more finite values >= 0"
                 )
             object.__setattr__(self, "start_speeds", v)
+        if self.inner_stops is not None:
+            k = np.asarray(self.inner_stops)
+            if k.size < 1 or not np.all(np.isfinite(k)) or np.any(k < 0) or np.any(k % 1):
+                raise InvalidPrimitiveError("demonstrations.inner_stops must be counts >= 0")
+            object.__setattr__(self, "inner_stops", k.astype(np.int64).reshape(-1))
         for name, arr in (
             ("durations", d),
             ("offsets", o),
@@ -131,6 +142,13 @@ class Demonstrations:
         return float(np.median(self.start_speeds))
 
     @property
+    def pauses_inside(self) -> bool | None:
+        """Whether most demonstrations stop on their way; ``None`` without ``inner_stops``."""
+        if self.inner_stops is None:
+            return None
+        return bool(np.mean(self.inner_stops > 0) > 0.5)
+
+    @property
     def repeated(self) -> bool:
         """Whether the primitive is the unit of a repeated movement."""
         return bool(np.any(self.repetitions > 1))
@@ -145,6 +163,7 @@ class Demonstrations:
             "repetitions": self.repetitions.tolist(),
             "held_out": None if self.held_out is None else self.held_out.tolist(),
             "start_speeds": None if self.start_speeds is None else self.start_speeds.tolist(),
+            "inner_stops": None if self.inner_stops is None else self.inner_stops.tolist(),
         }
 
     @classmethod
@@ -170,7 +189,19 @@ class Demonstrations:
                 if doc.get("start_speeds") is None
                 else np.asarray(doc["start_speeds"], dtype=float)
             ),
+            inner_stops=(None if doc.get("inner_stops") is None else _counts(doc["inner_stops"])),
         )
+
+
+def _counts(value: Any) -> NDArray[np.int64]:
+    """A document's list of counts as an array; raises :class:`InvalidPrimitiveError`."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidPrimitiveError("demonstrations.inner_stops must be counts >= 0") from exc
+    if arr.size < 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0) or np.any(arr % 1):
+        raise InvalidPrimitiveError("demonstrations.inner_stops must be counts >= 0")
+    return arr.astype(np.int64)
 
 
 @dataclass(frozen=True, eq=False)

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.errors import InvalidTrajectoryError
-from engine.kinematics import smoothed_velocity
+from engine.kinematics import inner_stops, smoothed_velocity
 from engine.primitives.alignment import align_demonstrations
 from engine.primitives.calibration import copy_groups, held_out_residual
 from engine.primitives.dmp import (
@@ -111,10 +111,12 @@ def start_speeds(demonstrations: Sequence[FloatArray], dt: float) -> FloatArray:
     return np.asarray(out)
 
 
-def _with_start_speeds(primitive: Primitive, speeds: FloatArray) -> Primitive:
+def _with_sources(primitive: Primitive, speeds: FloatArray, stops: NDArray[np.int64]) -> Primitive:
+    """``primitive`` with what its original demonstrations showed: start speeds and stops."""
     if primitive.demonstrations is None:
         return primitive
-    return primitive.with_(demonstrations=replace(primitive.demonstrations, start_speeds=speeds))
+    demos = replace(primitive.demonstrations, start_speeds=speeds, inner_stops=stops)
+    return primitive.with_(demonstrations=demos)
 
 
 def _relative_residual(
@@ -198,6 +200,7 @@ def train_primitive(
             f"kind must be 'auto', 'discrete', 'rhythmic' or 'units', got {kind!r}"
         )
     starts = start_speeds(demos, dt)
+    stops = np.array([inner_stops(d, dt) for d in demos], dtype=np.int64)
     repetitions = None
     units = split_repeated(demos, dt) if kind != "discrete" else None
     if units is None and kind in ("rhythmic", "units"):
@@ -207,7 +210,7 @@ def train_primitive(
             rhythmic = _train_rhythmic(
                 demos, dt, name=name, key=key, origin=origin, template_index=template_index
             )
-            return _with_start_speeds(rhythmic, starts)
+            return _with_sources(rhythmic, starts, stops)
         except InvalidTrajectoryError:
             if kind == "rhythmic":
                 raise
@@ -255,7 +258,7 @@ def train_primitive(
     if held is not None:
         stats = replace(stats, held_out=np.sqrt(held))
     prim = prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats)
-    return _with_start_speeds(prim, starts)
+    return _with_sources(prim, starts, stops)
 
 
 def _train_rhythmic(

@@ -33,16 +33,17 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import maximum_filter1d
+
+from engine.kinematics import STOP_RATIO, STOP_WINDOW, ratio_at, speed_and_peak, speed_ratio
 
 FloatArray = NDArray[np.float64]
 
 #: Cost of a cut at full speed, in score-seconds.
 CUT_COST = 1.0
 #: Half-width of the window whose largest speed a node's speed is compared with, in s.
-WINDOW = 0.3
+WINDOW = STOP_WINDOW
 #: A node whose speed ratio is below this counts as a stop.
-PAUSE_RATIO = 0.1
+PAUSE_RATIO = STOP_RATIO
 #: Reported cuts move to the slowest sample within this many seconds of their node ...
 DIP_RADIUS = 0.15
 #: ... if its speed ratio is below this (a dip; higher ratios: no dip, no move).
@@ -58,43 +59,6 @@ STOP_RADIUS: float | None = 0.3
 START_SPEED_MIN = 0.2
 #: Farthest a cut moves forward to a primitive's demonstrated start speed, in seconds.
 START_REACH = 1.0
-
-
-def speed_ratio(
-    velocity: FloatArray, nodes: NDArray[np.int64], dt: float, window: float = WINDOW
-) -> FloatArray:
-    """Speed at each node over the largest speed within ``window`` seconds of it.
-
-    Parameters
-    ----------
-    velocity : ndarray, shape (n_samples, n_dof)
-        Smoothed velocity of the recording (any unit per second).
-    nodes : ndarray of int, shape (n_nodes,)
-        Sample indices.
-    dt : float
-        Sample period in seconds.
-
-    Returns
-    -------
-    ndarray, shape (n_nodes,)
-        In [0, 1]; 0 where the window does not move at all.
-    """
-    speed, top = _speed_and_peak(velocity, dt, window)
-    return _ratio(speed, top, np.asarray(nodes, dtype=np.int64))
-
-
-def _speed_and_peak(
-    velocity: FloatArray, dt: float, window: float
-) -> tuple[FloatArray, FloatArray]:
-    """Speed per sample and the largest speed within ``window`` seconds of each sample."""
-    speed = np.linalg.norm(np.asarray(velocity, dtype=float), axis=1)
-    half = max(1, int(round(window / dt)))
-    return speed, maximum_filter1d(speed, size=2 * half + 1, mode="nearest")
-
-
-def _ratio(speed: FloatArray, top: FloatArray, idx: NDArray[np.int64]) -> FloatArray:
-    at, peak = speed[idx], top[idx]
-    return np.divide(at, peak, out=np.zeros_like(at), where=peak > 0)
 
 
 def is_stop(ratio: FloatArray) -> NDArray[np.bool_]:
@@ -180,7 +144,7 @@ def snap_to_dips(
     radius = DIP_RADIUS if radius is None else radius
     dip = DIP_RATIO if dip is None else dip
     out = list(cuts)
-    speed, top = _speed_and_peak(velocity, dt, WINDOW)
+    speed, top = speed_and_peak(velocity, dt, WINDOW)
     reaches = [(int(round(radius / dt)), lambda ratio: ratio < dip)]
     if STOP_RADIUS is not None:
         reaches.insert(0, (int(round(STOP_RADIUS / dt)), is_stop))
@@ -191,7 +155,7 @@ def snap_to_dips(
             if hi < lo:
                 continue
             m = lo + int(np.argmin(speed[lo : hi + 1]))
-            if accept(_ratio(speed, top, np.array([m]))[0]):
+            if accept(ratio_at(speed, top, np.array([m]))[0]):
                 out[i] = m
                 break
     return out

@@ -22,13 +22,13 @@ from engine.matching.matcher import PHASE_OFFSETS, LibraryMatcher
 from engine.matching.scoring import length_scale
 from engine.primitives.completion import learn_primitive, piece_evidence
 from engine.primitives.primitive import Primitive
-from engine.segmentation import search
+from engine.segmentation import repeats, search
 from engine.segmentation.candidates import local_minima
 from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
 from engine.segmentation.confidence import piece_confidence
 from engine.segmentation.cut_prior import cut_costs, stopped_at
 from engine.segmentation.dtw import dtw_segment
-from engine.segmentation.repeats import first_repetition
+from engine.segmentation.repeats import first_repetition, novel_part, stops_end_movements
 from engine.segmentation.reported_cuts import reported_cuts
 from engine.segmentation.rests import merge_rests
 from engine.segmentation.result import Segment, SegmentationResult, SegmentOptions
@@ -309,6 +309,7 @@ def _info(window: Window, smoothing: float) -> dict:
 
 
 def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
+    split_at_stops = repeats.SPLIT_AT_STOPS and stops_end_movements(matcher.primitives)
     if not matcher.primitives:
         # Nothing to compare a new piece with yet: the first primitive is the first
         # piece, cut where the model evidence is largest (Step 3 of the paper).
@@ -338,6 +339,8 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         proposed.add((first.start, first.end))
         if SPLIT_REPEATS:
             first = first_repetition(matcher, nodes, first, params, n_basis=options.n_basis)
+        if split_at_stops:
+            first = novel_part(matcher, nodes, first, params)
         learned += 1
         learn(first)
         if progress:

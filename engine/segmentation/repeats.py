@@ -1,12 +1,16 @@
-"""A new movement performed twice in a row: find where its first occurrence ends.
+"""Which part of a new piece to learn: the first of two repetitions, the part between stops.
 
 A new movement performed twice in a row is cheaper as one new piece than as two (the
-second would pay a new piece's price again), so the search may return both as one. The
-pipeline asks :func:`first_repetition` for the first occurrence before it learns a piece.
+second would pay a new piece's price again), and so is a new movement and the known one
+beside it, so the search may return both as one. Before it learns a piece the pipeline
+asks :func:`first_repetition` for the first occurrence and then, where the library's
+movements never pause on their way (:func:`stops_end_movements`), :func:`novel_part`
+for the part between the piece's stops that the library does not know.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -14,8 +18,15 @@ from numpy.typing import NDArray
 
 from engine.matching.matcher import LibraryMatcher
 from engine.primitives.completion import learn_primitive
+from engine.primitives.primitive import Primitive
+from engine.segmentation.cut_prior import stopped_at
 from engine.segmentation.recognition import recognise
+from engine.segmentation.rests import rests_among
 from engine.segmentation.search import Piece, SearchParams
+
+#: Split a new piece at its inner stops before learning it (:func:`novel_part`), where
+#: the library's movements do not stop on their way (:func:`stops_end_movements`).
+SPLIT_AT_STOPS = True
 
 #: Two repetitions last within this ratio of each other ...
 REPEAT_RATIO = 1.6
@@ -66,3 +77,54 @@ def first_repetition(
     if best is None:
         return piece
     return replace(piece, end=best[1])
+
+
+def stops_end_movements(library: Sequence[Primitive]) -> bool:
+    """Whether a full stop in a recording ends a movement, going by ``library``.
+
+    True when at least one primitive says how its demonstrations paused
+    (:attr:`engine.Demonstrations.inner_stops`) and none of them pauses on its way
+    (:attr:`engine.Demonstrations.pauses_inside`). Kinesthetic demonstrations of a
+    robot arm stop mid-phase; drawn and reaching movements do not.
+    """
+    said = [p.demonstrations.pauses_inside for p in library if p.demonstrations is not None]
+    known = [s for s in said if s is not None]
+    return bool(known) and not any(known)
+
+
+def novel_part(
+    matcher: LibraryMatcher, nodes: NDArray[np.int64], piece: Piece, params: SearchParams
+) -> Piece:
+    """The part of a new piece, between its inner stops, that the library explains worst.
+
+    A DMP starts and ends at rest, and a new piece has no fit to say whether a full stop
+    inside it (a node at a speed ratio below
+    :data:`~engine.segmentation.cut_prior.PAUSE_RATIO`) ends a movement. A new piece
+    running through stops may hold the new movement and a neighbour the library knows
+    (one piece instead of two saves a penalty), or the new movement twice. The piece is
+    cut at its inner stops (parts at least ``params.min_len`` samples long); the part
+    whose best calibrated misfit over the matcher's primitives is largest is the one to
+    learn, and the next search places the rest. Parts that are rests
+    (:func:`engine.segmentation.rests.rests_among`) are no movement to learn.
+    """
+    a, b = int(piece.start), int(piece.end)
+    inner = nodes[(nodes - a >= params.min_len - 1) & (b - nodes >= params.min_len - 1)]
+    if inner.shape[0] == 0:
+        return piece
+    bounds = [a]
+    for m in inner[stopped_at(matcher.velocity, inner, params.dt)]:
+        if m - bounds[-1] >= params.min_len - 1:
+            bounds.append(int(m))
+    if len(bounds) == 1:
+        return piece
+    bounds.append(b)
+    parts = list(zip(bounds[:-1], bounds[1:], strict=True))
+    parts = [
+        p for p, rest in zip(parts, rests_among(parts, matcher.velocity), strict=True) if not rest
+    ]
+    if not parts:
+        return piece
+    found = matcher.match_many([(s, np.array([e])) for s, e in parts])
+    worst = [float(np.min(f.misfit[:, 0])) if f.misfit.shape[0] else np.inf for f in found]
+    s, e = parts[int(np.argmax(worst))]
+    return replace(piece, start=s, end=e)

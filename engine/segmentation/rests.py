@@ -34,13 +34,18 @@ def rest_flags(segments: Sequence[Segment], velocity: FloatArray) -> list[bool]:
     velocity : ndarray, shape (n_samples, n_dof)
         The recording's velocity (units per second).
     """
+    return rests_among([(s.start, s.end) for s in segments], velocity)
+
+
+def rests_among(spans: Sequence[tuple[int, int]], velocity: FloatArray) -> list[bool]:
+    """Whether each span ``(start, end)`` of samples is a rest (see the module docstring)."""
     speed = np.sqrt(np.sum(velocity**2, axis=1))
     top = float(np.percentile(speed, 95)) if speed.size else 0.0
     if top <= 0:
-        return [False] * len(segments)
+        return [False] * len(spans)
     out = []
-    for s in segments:
-        part = speed[s.start : max(s.end, s.start + 1)]
+    for start, end in spans:
+        part = speed[start : max(end, start + 1)]
         out.append(bool(part.size) and float(part.max()) < REST_SHARE * top)
     return out
 

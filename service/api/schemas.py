@@ -145,6 +145,13 @@ class DemonstrationsSummary(BaseModel):
         "speed (0: they start at rest); cuts before this primitive move to where the "
         "recording reaches it. Null for a learned primitive or an older document",
     )
+    pauses_inside: bool | None = Field(
+        default=None,
+        description="Whether most demonstrations stop on their way (a full stop with "
+        "movement before and after it). When no primitive of a library pauses inside, a "
+        "new piece that runs through a stop is cut there before it is learned. Null for "
+        "a learned primitive or an older document",
+    )
 
 
 class PrimitivePublic(BaseModel):
@@ -168,6 +175,7 @@ class PrimitivePublic(BaseModel):
                         "residual": [0.012, 0.015],
                         "held_out": [0.02, 0.022],
                         "start_speed": 0.01,
+                        "pauses_inside": False,
                     },
                     "created_at": "2025-01-01T12:00:00.000000Z",
                 }

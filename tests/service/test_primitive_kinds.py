@@ -53,6 +53,9 @@ async def test_a_trained_primitive_shows_its_kind_and_demonstrations(
     )
     assert summary["duration"]["min"] <= summary["duration"]["mean"] <= summary["duration"]["max"]
     assert len(summary["residual"]) == 2 and all(r >= 0 for r in summary["residual"])
+    # lines from rest to rest: no pause on the way, counted per demonstration
+    assert body["parameters"]["demonstrations"]["inner_stops"] == [0, 0, 0]
+    assert summary["pauses_inside"] is False
     listed = (await library.get("/libraries/a/primitives")).json()["items"]
     assert listed[0]["kind"] == "discrete" and listed[0]["demonstrations"] == summary
 

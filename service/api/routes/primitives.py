@@ -83,6 +83,11 @@ def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary 
             if demos.get("start_speeds")
             else None
         ),
+        pauses_inside=(
+            sum(int(k) > 0 for k in demos["inner_stops"]) > len(demos["inner_stops"]) / 2
+            if demos.get("inner_stops")
+            else None
+        ),
     )
 
 
