@@ -29,9 +29,9 @@ SEQUENCES = 10
 #: (variant, row) -> (sequences correct of 60, cuts %, labels %), measured.
 MEASURED: dict[tuple[str, str], tuple[int, float, float]] = {
     ("paper", "DMP complete (learn off)"): (60, 100.0, 100.0),
-    ("paper", "DMP incomplete"): (53, 99.0, 96.0),
+    ("paper", "DMP incomplete"): (57, 100.0, 99.3),
     ("coarticulated", "DMP complete (learn off)"): (51, 97.0, 98.7),
-    ("coarticulated", "DMP incomplete"): (27, 86.0, 82.3),
+    ("coarticulated", "DMP incomplete"): (28, 86.3, 83.0),
 }
 #: Primitives learned on the complete library with learning on (false novelty), measured:
 #: 1 paper-style + 1 co-articulated.
