@@ -28,6 +28,7 @@ from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
 from engine.segmentation.confidence import piece_confidence
 from engine.segmentation.cut_prior import cut_costs, stopped_at
 from engine.segmentation.dtw import dtw_segment
+from engine.segmentation.handover import finish_movements
 from engine.segmentation.repeats import first_repetition, novel_part, stops_end_movements
 from engine.segmentation.reported_cuts import reported_cuts
 from engine.segmentation.rests import merge_rests
@@ -195,6 +196,9 @@ def segment(
 
     if options.search == "global":
         pieces = _global(matcher, nodes, params, options, learn, progress)
+        pieces = finish_movements(
+            matcher, pieces, nodes, params, cut_cost=_library_cut_costs(matcher, nodes, library)
+        )
     else:
         pieces = _greedy(matcher, nodes, params, options, learn, progress, n)
     if options.refine:
@@ -306,6 +310,14 @@ def _labelled(matcher: LibraryMatcher, piece: Piece, params: SearchParams, optio
 def _info(window: Window, smoothing: float) -> dict:
     """What a run chose for itself: its window of durations and candidate time scale."""
     return {"window": [window.shortest, window.longest], "smoothing": float(smoothing)}
+
+
+def _library_cut_costs(matcher, nodes, library: Sequence[Primitive]) -> FloatArray | None:
+    """The global search's cut costs, from the given library's mean duration."""
+    if not library:
+        return None
+    mean_duration = float(np.mean([p.duration for p in library]))
+    return cut_costs(matcher.velocity, nodes, matcher.dt, mean_duration)
 
 
 def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:

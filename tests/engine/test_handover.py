@@ -1,0 +1,88 @@
+"""Boundaries between two library movements where both finish.
+
+(:func:`engine.segmentation.handover.finish_movements`)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import engine
+from engine.segmentation import handover
+from engine.segmentation.search import Piece
+from fixtures import drawing
+from fixtures.sequences import make_sequence
+
+#: Seeds no engine constant was chosen on (the benchmarks use 0-19).
+SEED = 31
+
+
+@pytest.fixture(scope="module")
+def drawing_library() -> list[engine.Primitive]:
+    demos, dt = drawing.library_demonstrations(SEED)
+    return [engine.train_primitive(v, dt, name=k) for k, v in demos.items()]
+
+
+@pytest.fixture(scope="module")
+def blended() -> list:
+    tests = drawing.test_instances(SEED + 1)
+    return [
+        make_sequence(tests, drawing.DT, np.random.default_rng([SEED, k]), variant="coarticulated")
+        for k in range(40)
+    ]
+
+
+def _cut_errors(library, sequences) -> list[float]:
+    errors = []
+    for seq in sequences:
+        result = engine.segment(
+            seq.positions, seq.dt, library, engine.SegmentOptions(search="global", learn=False)
+        )
+        cuts = np.array([s.start for s in result.segments[1:]])
+        for truth in seq.boundaries[1:-1]:
+            errors.append(float(np.min(np.abs(cuts - truth))) if cuts.size else np.inf)
+    return errors
+
+
+def test_co_articulated_cuts_land_nearer_the_middle_of_the_overlap(
+    drawing_library, blended, monkeypatch
+):
+    """Blended drawing movements (160 cuts): with ending early priced, more cuts fall within
+    0.1 s of the overlap's middle (the true boundary) than without (153 against 150 when
+    written), and the mean cut error falls."""
+    with_rule = _cut_errors(drawing_library, blended)
+    monkeypatch.setattr(handover, "END_COST", None)
+    without = _cut_errors(drawing_library, blended)
+    tolerance = 0.1 / drawing.DT
+    hits_with = sum(e <= tolerance for e in with_rule)
+    hits_without = sum(e <= tolerance for e in without)
+    assert hits_with >= hits_without + 2, (hits_with, hits_without)
+    assert np.mean(with_rule) < np.mean(without)
+
+
+def test_learned_and_rhythmic_pieces_keep_their_boundaries(drawing_library, blended):
+    """A boundary next to a learned primitive stays: its completion runs past its piece."""
+    seq = blended[0]
+    result = engine.segment(seq.positions, seq.dt, drawing_library, engine.SegmentOptions())
+    learned = engine.learn_primitive(
+        seq.positions[: result.segments[0].end + 1], seq.dt, name="new-1", key="new-1"
+    )
+    matcher = engine.segmentation.pipeline.library_matcher(
+        seq.positions, seq.dt, [learned, *drawing_library], engine.SegmentOptions()
+    )
+    nodes = np.arange(0, seq.positions.shape[0], 5, dtype=np.int64)
+    theta = np.zeros((2, 3))
+    node = int(nodes[len(nodes) // 2])
+    pieces = [
+        Piece(0, node, 0, 0.0, 1.0, theta),
+        Piece(node, int(nodes[-1]), 1, 0.0, 1.0, theta),
+    ]
+    params = engine.segmentation.search.SearchParams(min_len=31, max_len=400, dt=seq.dt)
+    assert handover.finish_movements(matcher, pieces, nodes, params) == pieces
+
+
+def test_off_returns_the_pieces_as_they_are(monkeypatch):
+    monkeypatch.setattr(handover, "END_COST", None)
+    pieces = [Piece(0, 50, 0, 0.0, 1.0, np.zeros((2, 3)))]
+    assert handover.finish_movements(None, pieces, np.array([0, 50]), None) == pieces
