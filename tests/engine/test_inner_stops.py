@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 import engine
 from engine.errors import InvalidPrimitiveError
 from engine.kinematics import inner_stops
-from engine.primitives.primitive import Demonstrations
 from engine.segmentation.pipeline import library_matcher
 from engine.segmentation.repeats import novel_part, stops_end_movements
 from engine.segmentation.search import NEW, Piece, SearchParams
@@ -73,19 +74,13 @@ def test_inner_stops_survive_the_document_round_trip_and_old_documents_load():
 
 @pytest.mark.parametrize("bad", [[-1], [0.5], ["x"], []])
 def test_inner_stops_that_are_not_counts_are_refused(bad):
-    doc = engine.train_primitive([_pausing(np.random.default_rng(4))], DT, name="p").to_dict()
+    prim = engine.train_primitive([_pausing(np.random.default_rng(4))], DT, name="p")
+    doc = prim.to_dict()
     doc["demonstrations"]["inner_stops"] = bad
     with pytest.raises(InvalidPrimitiveError, match="inner_stops"):
         engine.Primitive.from_dict(doc)
     with pytest.raises(InvalidPrimitiveError, match="inner_stops"):
-        Demonstrations(
-            durations=np.array([1.0]),
-            offsets=np.zeros((1, 2)),
-            extents=np.array([1.0]),
-            residual=np.zeros(2),
-            repetitions=np.array([1]),
-            inner_stops=np.array([-1]),
-        )
+        replace(prim.demonstrations, inner_stops=np.array([-1]))
 
 
 def test_a_learned_primitive_says_nothing_of_stops():
