@@ -9,6 +9,11 @@ The filter is :func:`scipy.signal.savgol_filter` (``mode="interp"``) computed th
 way, call for call, with its coefficients and edge design kept per window
 (:func:`savgol_derivative`): equal to scipy's bit for bit, without recomputing them for
 every recording (scipy's own call took ~1 ms on a short recording, mostly that).
+
+What a stop is lives here too, for the same reason: the speed ratio (:func:`speed_ratio`,
+the speed over the largest speed nearby) that the cut prior of the search reads, and the
+pauses of a demonstration (:func:`inner_stops`) that training records; and the running
+extent of a piece (:func:`piece_extent`) that the scoring's noise and the pauses use.
 """
 
 from __future__ import annotations
@@ -228,17 +233,26 @@ def inner_stops(y: FloatArray, dt: float) -> int:
         Positions sampled every ``dt`` seconds.
     """
     y = np.asarray(y, dtype=float)
+    if y.shape[0] == 0:
+        return 0
     v = smoothed_velocity(y, dt)
     mins = local_minima(velocity_profile(v, dt))
     mins = mins[speed_ratio(v, mins, dt) < STOP_RATIO] if mins.shape[0] else mins
-    extent = float(np.max(np.ptp(y, axis=0))) if y.shape[0] else 0.0
+    before = piece_extent(y)  # of y[: m + 1], for every m
+    after = piece_extent(y[::-1])[::-1]  # of y[m:]
+    extent = float(before[-1])
     pauses, last = 0, None
     for m in mins:
-        before = float(np.max(np.ptp(y[: m + 1], axis=0)))
-        after = float(np.max(np.ptp(y[m:], axis=0)))
-        if min(before, after) < INNER_SHARE * extent:
+        if min(before[m], after[m]) < INNER_SHARE * extent:
             continue
         if last is None or (m - last) * dt >= 2 * STOP_WINDOW:
             pauses += 1
         last = int(m)
     return pauses
+
+
+def piece_extent(y: FloatArray) -> FloatArray:
+    """Extent (largest range over DOF) of ``y[:h]`` for every ``h``, shape (n,)."""
+    hi = np.maximum.accumulate(y, axis=0)
+    lo = np.minimum.accumulate(y, axis=0)
+    return np.maximum((hi - lo).max(axis=1), 1e-300)

@@ -379,13 +379,6 @@ def fit_piece_ends(
     )
 
 
-def piece_extent(y: FloatArray) -> FloatArray:
-    """Extent (largest range over DOF) of ``y[:h]`` for every ``h``, shape (n,)."""
-    hi = np.maximum.accumulate(y, axis=0)
-    lo = np.minimum.accumulate(y, axis=0)
-    return np.maximum((hi - lo).max(axis=1), 1e-300)
-
-
 def duration_grid(shortest: float, longest: float, *, step: float = 1.03) -> FloatArray:
     """Geometric grid of ``tau`` for movements of ``shortest`` .. ``longest`` seconds."""
     lo, hi = 1.0 / longest, 1.0 / shortest

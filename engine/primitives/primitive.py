@@ -110,10 +110,7 @@ class Demonstrations:
                 )
             object.__setattr__(self, "start_speeds", v)
         if self.inner_stops is not None:
-            k = np.asarray(self.inner_stops)
-            if k.size < 1 or not np.all(np.isfinite(k)) or np.any(k < 0) or np.any(k % 1):
-                raise InvalidPrimitiveError("demonstrations.inner_stops must be counts >= 0")
-            object.__setattr__(self, "inner_stops", k.astype(np.int64).reshape(-1))
+            object.__setattr__(self, "inner_stops", _counts(self.inner_stops))
         for name, arr in (
             ("durations", d),
             ("offsets", o),
@@ -189,14 +186,15 @@ class Demonstrations:
                 if doc.get("start_speeds") is None
                 else np.asarray(doc["start_speeds"], dtype=float)
             ),
-            inner_stops=(None if doc.get("inner_stops") is None else _counts(doc["inner_stops"])),
+            inner_stops=doc.get("inner_stops"),
         )
 
 
 def _counts(value: Any) -> NDArray[np.int64]:
-    """A document's list of counts as an array; raises :class:`InvalidPrimitiveError`."""
+    """``value`` (a list or an array) as counts, shape (n,); raises
+    :class:`InvalidPrimitiveError`."""
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
         raise InvalidPrimitiveError("demonstrations.inner_stops must be counts >= 0") from exc
     if arr.size < 1 or not np.all(np.isfinite(arr)) or np.any(arr < 0) or np.any(arr % 1):

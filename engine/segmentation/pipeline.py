@@ -195,10 +195,8 @@ def segment(
         return len(matcher.primitives) - 1
 
     if options.search == "global":
-        pieces = _global(matcher, nodes, params, options, learn, progress)
-        pieces = finish_movements(
-            matcher, pieces, nodes, params, cut_cost=_library_cut_costs(matcher, nodes, library)
-        )
+        pieces, costs = _global(matcher, nodes, params, options, learn, progress)
+        pieces = finish_movements(matcher, pieces, nodes, params, cut_cost=costs)
     else:
         pieces = _greedy(matcher, nodes, params, options, learn, progress, n)
     if options.refine:
@@ -312,15 +310,8 @@ def _info(window: Window, smoothing: float) -> dict:
     return {"window": [window.shortest, window.longest], "smoothing": float(smoothing)}
 
 
-def _library_cut_costs(matcher, nodes, library: Sequence[Primitive]) -> FloatArray | None:
-    """The global search's cut costs, from the given library's mean duration."""
-    if not library:
-        return None
-    mean_duration = float(np.mean([p.duration for p in library]))
-    return cut_costs(matcher.velocity, nodes, matcher.dt, mean_duration)
-
-
-def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
+def _global(matcher, nodes, params, options, learn, progress) -> tuple[list[Piece], FloatArray]:
+    """The global search's pieces, learning as it goes, and the cut costs it used."""
     split_at_stops = repeats.SPLIT_AT_STOPS and stops_end_movements(matcher.primitives)
     if not matcher.primitives:
         # Nothing to compare a new piece with yet: the first primitive is the first
@@ -344,7 +335,7 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         )
         new = [p for p in pieces if p.primitive == NEW]
         if not new:
-            return pieces
+            return pieces, costs
         first = new[0]
         if (first.start, first.end) in proposed:
             break  # what was learned from it did not take it: it stays unexplained
@@ -357,7 +348,7 @@ def _global(matcher, nodes, params, options, learn, progress) -> list[Piece]:
         learn(first)
         if progress:
             progress(0.5)
-    return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs)
+    return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs), costs
 
 
 def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:

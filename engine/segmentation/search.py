@@ -39,9 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.kinematics import piece_extent
 from engine.matching import priors
 from engine.matching.matcher import LibraryMatcher, PieceMatches
-from engine.matching.scoring import piece_extent
 
 FloatArray = NDArray[np.float64]
 

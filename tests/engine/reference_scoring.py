@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.kinematics import piece_extent
 from engine.matching.response import ResponseBank
 from engine.matching.scoring import (
     FLOOR_RATIO,
@@ -21,7 +22,6 @@ from engine.matching.scoring import (
     START_WEIGHT,
     VELOCITY_PRIOR,
     PieceFits,
-    piece_extent,
 )
 
 FloatArray = NDArray[np.float64]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import statistics
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -12,6 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel, Field, ValidationError
 from starlette.datastructures import UploadFile
 
+from engine import Demonstrations, InvalidPrimitiveError
 from service.api.deps import (
     LibraryDep,
     Offset,
@@ -70,6 +70,10 @@ def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary 
     durations = [float(d) for d in demos["durations"]]
     repetitions = [int(r) for r in demos.get("repetitions") or [1] * len(durations)]
     held_out = demos.get("held_out")
+    try:  # the engine's reading of the document: the same median and majority as a run's
+        record = Demonstrations.from_dict(demos)
+    except InvalidPrimitiveError:
+        record = None
     return DemonstrationsSummary(
         n=len(repetitions),
         duration=DurationSummary(
@@ -78,16 +82,8 @@ def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary 
         repetitions=repetitions,
         residual=[float(r) for r in demos.get("residual", [])],
         held_out=None if held_out is None else [float(h) for h in held_out],
-        start_speed=(
-            statistics.median(float(v) for v in demos["start_speeds"])
-            if demos.get("start_speeds")
-            else None
-        ),
-        pauses_inside=(
-            sum(int(k) > 0 for k in demos["inner_stops"]) > len(demos["inner_stops"]) / 2
-            if demos.get("inner_stops")
-            else None
-        ),
+        start_speed=None if record is None else record.start_speed,
+        pauses_inside=None if record is None else record.pauses_inside,
     )
 
 
