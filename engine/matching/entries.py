@@ -44,16 +44,19 @@ def cached_entry(
     phase0: FloatArray,
     *,
     cache: bool = True,
+    cover: tuple[float, float] | None = None,
 ) -> StackEntry:
     """The :class:`~engine.matching.bank_stack.StackEntry` of ``primitive`` on a grid, memoised.
 
     Keyed by the primitive's content (weights, ``delta_g``, scaling, gains) and the grid,
     so an edited primitive never reuses a stale entry. With ``cache=False`` (a primitive
     learned in this run, unlikely to recur) nothing is kept and the entry has no key, so
-    neither its factor tables nor stacks holding it are memoised either.
+    neither its factor tables nor stacks holding it are memoised either. ``cover`` is the
+    share of a movement a piece may cover, ``(r_lo, r_hi)`` (default: the scoring's
+    ``R_LO``, ``R_HI``).
     """
-    # the admissible windows follow the coverage limits at their current values
-    r_lo, r_hi = scoring.R_LO, scoring.R_HI
+    # the admissible windows follow the coverage limits (at their current values)
+    r_lo, r_hi = (scoring.R_LO, scoring.R_HI) if cover is None else cover
     grid = hashlib.blake2b(digest_size=20)
     for a in (taus, phase0):
         grid.update(np.ascontiguousarray(a, dtype=float).tobytes())

@@ -68,7 +68,7 @@ def _key(matcher: Matcher, primitives: Sequence[Primitive]) -> bytes:
     h.update(np.ascontiguousarray(matcher._row_phase0, dtype=float).tobytes())
     h.update(scoring.model_constants().tobytes())
     grid = (matcher.max_len, matcher.rhythmic_len, float(matcher.dt), matcher.learned_noise)
-    h.update(repr((grid, matcher.use_priors, scoring.R_LO, scoring.R_HI)).encode())
+    h.update(repr((grid, matcher.use_priors, scoring.R_LO, scoring.R_HI, matcher.cover)).encode())
     h.update(repr(prior_memo.constants_now()).encode())
     return h.digest()
 

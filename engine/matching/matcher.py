@@ -74,7 +74,14 @@ class LibraryMatcher:
         durations: tuple[float, float] | None = None,
         moving: NDArray[np.bool_] | None = None,
         still_offset: float = 0.0,
+        cover: tuple[float, float] | None = None,
+        memo: bool = True,
     ) -> None:
+        #: share of a movement a discrete piece covers, ``(r_lo, r_hi)`` (``None``: the
+        #: scoring's ``R_LO``, ``R_HI``)
+        self.cover = cover
+        #: keep tables in the memo shared between runs (off for a one-off matcher)
+        self.memo = memo
         self.learned_noise = learned_noise
         #: per sample, whether the recording is under way: only a piece starting there may
         #: start more than ``still_offset`` into a movement (``None``: every piece may)
@@ -160,9 +167,7 @@ class LibraryMatcher:
             self.primitives.append(primitive)
             self._stack(s_i)
             return
-        entry = cached_entry(
-            primitive, self._row_taus, self.max_len, self.dt, self._row_phase0, cache=cache
-        )
+        entry = self._entry(primitive, cache=cache)
         s_i = next(
             (
                 i
@@ -203,6 +208,11 @@ class LibraryMatcher:
         self._stacks.append(stack)
         self.primitives.append(primitive)
 
+    def _entry(self, primitive: Primitive, *, cache: bool) -> StackEntry:
+        """``primitive``'s tables on this matcher's grid (:func:`cached_entry`)."""
+        grid = (self._row_taus, self.max_len, self.dt, self._row_phase0)
+        return cached_entry(primitive, *grid, cache=cache and self.memo, cover=self.cover)
+
     def _append(
         self, stack: BankStack, entry: StackEntry, primitive: Primitive, index: int
     ) -> None:
@@ -223,9 +233,7 @@ class LibraryMatcher:
         if s_i in self._learned:
             if stack is None:
                 prim = self._learned[s_i]
-                entry = cached_entry(
-                    prim, self._row_taus, self.max_len, self.dt, self._row_phase0, cache=False
-                )
+                entry = self._entry(prim, cache=False)
                 stack = BankStack(entry, model_constants(), learned=self.learned_noise)
                 self._append(stack, entry, prim, self._where.index((s_i, 0)))
                 self._stacks[s_i] = stack
@@ -239,7 +247,7 @@ class LibraryMatcher:
 
     def extend(self, primitives: Sequence[Primitive]) -> None:
         """Add several primitives (to an empty matcher: as kept, if they were before)."""
-        fresh = not self.primitives
+        fresh = not self.primitives and self.memo
         if fresh and library_memo.restore(self, primitives):
             return
         for p in primitives:
@@ -474,26 +482,10 @@ class LibraryMatcher:
             self._by_start.setdefault(matches.start, set()).add(key)
 
     def _subset(self, start: int, ends: NDArray[np.int64], n_p: int) -> PieceMatches | None:
-        """Cached matches from ``start`` cut down to ``ends``, if some hold them all.
-
-        Each end's fit depends on its own piece only, so the slice is what a fresh
-        request would compute.
-        """
+        """Cached matches from ``start`` cut down to ``ends``, if some hold them all."""
         for key in self._by_start.get(start, ()):
             pm = self._cache[key]
-            if pm.score.shape[0] != n_p or pm.ends.shape[0] < ends.shape[0]:
-                continue
-            at = np.searchsorted(pm.ends, ends)
-            if np.any(at >= pm.ends.shape[0]) or not np.array_equal(pm.ends[at], ends):
-                continue
-            return PieceMatches(
-                start,
-                ends,
-                pm.score[:, at],
-                pm.tau[:, at],
-                pm.best_theta[at],
-                pm.misfit[:, at],
-                pm.phase0[:, at],
-                pm.level[:, at],
-            )
+            part = pm.at_ends(ends) if pm.score.shape[0] == n_p else None
+            if part is not None:
+                return part
         return None

@@ -61,6 +61,28 @@ class PieceMatches:
         m = np.argmax(self.score, axis=0)
         return m, self.score[m, np.arange(self.ends.shape[0])]
 
+    def at_ends(self, ends: NDArray[np.int64]) -> PieceMatches | None:
+        """These matches cut down to ``ends`` (increasing), or ``None`` if one is missing.
+
+        Each end's fit depends on its own piece only, so the slice is what a fresh
+        request for ``ends`` would compute.
+        """
+        if self.ends.shape[0] < ends.shape[0]:
+            return None
+        at = np.searchsorted(self.ends, ends)
+        if np.any(at >= self.ends.shape[0]) or not np.array_equal(self.ends[at], ends):
+            return None
+        return PieceMatches(
+            self.start,
+            ends,
+            self.score[:, at],
+            self.tau[:, at],
+            self.best_theta[at],
+            self.misfit[:, at],
+            self.phase0[:, at],
+            self.level[:, at],
+        )
+
 
 @dataclass(frozen=True)
 class FitsView:

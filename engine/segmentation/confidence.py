@@ -18,12 +18,14 @@ the chosen primitive against the runner-up and against "new".
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from engine.matching.matcher import PieceMatches
+from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
 
@@ -127,3 +129,48 @@ def piece_confidence(
         margin_new=float(own - s_new) if np.isfinite(s_new) else float("inf"),
         posterior=tuple((int(ids[i]), float(prob[i])) for i in order if prob[i] > 0),
     )
+
+
+def confidence_fields(
+    pm: PieceMatches,
+    chosen: int,
+    primitives: Sequence[Primitive],
+    calibration: FloatArray,
+    dt: float,
+    *,
+    threshold: float,
+    penalty_gap: float,
+    min_confidence: float | None,
+) -> dict:
+    """The confidence fields of a :class:`~engine.segmentation.result.Segment`.
+
+    ``pm`` holds the fits of the segment's piece (one end) by the first primitives of
+    ``primitives``; ``calibration`` has one factor per primitive.
+    """
+    n_p = pm.score.shape[0]
+    conf = piece_confidence(
+        pm,
+        0,
+        chosen,
+        dt,
+        calibration=np.asarray(calibration)[:n_p],
+        threshold=threshold,
+        penalty_gap=penalty_gap,
+    )
+
+    def named(i: int) -> tuple[str, str]:
+        if i == NEW:
+            return "new", "new"
+        prim = primitives[i]
+        return prim.key or prim.name, prim.name
+
+    r_key, r_name = named(conf.runner_up)
+    return {
+        "confidence": conf.confidence,
+        "runner_up_key": r_key,
+        "runner_up_name": r_name,
+        "margin": conf.margin,
+        "margin_new": conf.margin_new,
+        "posterior": tuple((*named(i), p) for i, p in conf.posterior),
+        "uncertain": min_confidence is not None and conf.confidence < min_confidence,
+    }

@@ -19,13 +19,14 @@ from numpy.typing import NDArray
 from engine.errors import InvalidTrajectoryError, LibraryMismatchError
 from engine.kinematics import smoothed_velocity, velocity_profile
 from engine.matching.matcher import PHASE_OFFSETS, LibraryMatcher
+from engine.matching.matches import PieceMatches
 from engine.matching.scoring import length_scale
 from engine.primitives.completion import learn_primitive, piece_evidence
 from engine.primitives.primitive import Primitive
 from engine.segmentation import repeats, search
 from engine.segmentation.candidates import local_minima
-from engine.segmentation.confidence import NEW as NEW_HYPOTHESIS
-from engine.segmentation.confidence import piece_confidence
+from engine.segmentation.confidence import confidence_fields
+from engine.segmentation.cut_off import cut_off, partial_fit
 from engine.segmentation.cut_prior import cut_costs, stopped_at
 from engine.segmentation.dtw import dtw_segment
 from engine.segmentation.handover import finish_movements
@@ -50,6 +51,8 @@ from engine.segmentation.window import (
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[float], None]
+#: A cut-off piece's partial fit: the piece and the library's matches of it, or ``None``.
+Partial = Callable[[Piece], tuple[Piece, PieceMatches] | None]
 
 #: Most primitives one run may learn.
 MAX_LEARNED = 20
@@ -194,11 +197,20 @@ def segment(
         matcher.add(prim, cache=False)
         return len(matcher.primitives) - 1
 
+    def partial(piece: Piece) -> tuple[Piece, PieceMatches] | None:
+        """A new piece the recording's end cuts off, as the beginning of a movement."""
+        if not matcher.primitives or not cut_off(matcher.velocity, piece):
+            return None
+        return partial_fit(matcher, library, learned, piece, window)
+
     if options.search == "global":
-        pieces, costs = _global(matcher, nodes, params, options, learn, progress)
-        pieces = finish_movements(matcher, pieces, nodes, params, cut_cost=costs)
+        pieces, costs, tail = _global(matcher, nodes, params, options, learn, partial, progress)
+        # a cut-off last piece keeps its start: its partial fit is not the matcher's
+        body = pieces[:-1] if tail is not None else pieces
+        moved = finish_movements(matcher, body, nodes, params, cut_cost=costs)
+        pieces = moved + pieces[len(body) :]
     else:
-        pieces = _greedy(matcher, nodes, params, options, learn, progress, n)
+        pieces, tail = _greedy(matcher, nodes, params, options, learn, partial, progress, n)
     if options.refine:
         pieces = refine_cuts(matcher, pieces, params)
     cuts = reported_cuts(
@@ -221,7 +233,8 @@ def segment(
             phase0=p.phase0,
         )
         fit = {"fit_start": int(p.start), "fit_end": int(p.end)}
-        segs.append(replace(seg, **fit, **_labelled(matcher, p, params, options)))
+        matches = tail if tail is not None and i == len(pieces) - 1 else None
+        segs.append(replace(seg, **fit, **_labelled(matcher, p, params, options, matches)))
     if MERGE_RESTS:
         segs = merge_rests(segs, matcher.velocity, dt)
     scores = _candidate_scores(matcher, cands, pieces, params)
@@ -273,36 +286,26 @@ def library_matcher(
     return matcher
 
 
-def _labelled(matcher: LibraryMatcher, piece: Piece, params: SearchParams, options) -> dict:
-    """The confidence fields of a segment (:mod:`engine.segmentation.confidence`)."""
-    pm = matcher.match(int(piece.start), np.array([int(piece.end)]))
-    conf = piece_confidence(
+def _labelled(
+    matcher: LibraryMatcher,
+    piece: Piece,
+    params: SearchParams,
+    options,
+    matches: PieceMatches | None = None,
+) -> dict:
+    """The confidence fields of a segment; ``matches``: its fits, if not the matcher's."""
+    pm = matches or matcher.match(int(piece.start), np.array([int(piece.end)]))
+    gap = params.new_penalty - params.penalty
+    kw = {"threshold": params.threshold, "penalty_gap": gap}
+    return confidence_fields(
         pm,
-        0,
         piece.primitive,
+        matcher.primitives,
+        matcher.calibration,
         params.dt,
-        calibration=matcher.calibration,
-        threshold=params.threshold,
-        penalty_gap=params.new_penalty - params.penalty,
+        min_confidence=options.min_confidence,
+        **kw,
     )
-
-    def named(i: int) -> tuple[str, str]:
-        if i == NEW_HYPOTHESIS:
-            return "new", "new"
-        prim = matcher.primitives[i]
-        return prim.key or prim.name, prim.name
-
-    r_key, r_name = named(conf.runner_up)
-    return {
-        "confidence": conf.confidence,
-        "runner_up_key": r_key,
-        "runner_up_name": r_name,
-        "margin": conf.margin,
-        "margin_new": conf.margin_new,
-        "posterior": tuple((*named(i), p) for i, p in conf.posterior),
-        "uncertain": options.min_confidence is not None
-        and conf.confidence < options.min_confidence,
-    }
 
 
 def _info(window: Window, smoothing: float) -> dict:
@@ -310,8 +313,11 @@ def _info(window: Window, smoothing: float) -> dict:
     return {"window": [window.shortest, window.longest], "smoothing": float(smoothing)}
 
 
-def _global(matcher, nodes, params, options, learn, progress) -> tuple[list[Piece], FloatArray]:
-    """The global search's pieces, learning as it goes, and the cut costs it used."""
+def _global(
+    matcher, nodes, params, options, learn, partial: Partial, progress
+) -> tuple[list[Piece], FloatArray, PieceMatches | None]:
+    """The global search's pieces, learning as it goes, the cut costs it used, and the
+    matches of a last piece the recording cuts off, if the library explains it so."""
     split_at_stops = repeats.SPLIT_AT_STOPS and stops_end_movements(matcher.primitives)
     if not matcher.primitives:
         # Nothing to compare a new piece with yet: the first primitive is the first
@@ -335,10 +341,13 @@ def _global(matcher, nodes, params, options, learn, progress) -> tuple[list[Piec
         )
         new = [p for p in pieces if p.primitive == NEW]
         if not new:
-            return pieces, costs
+            return pieces, costs, None
         first = new[0]
         if (first.start, first.end) in proposed:
             break  # what was learned from it did not take it: it stays unexplained
+        found = partial(first)
+        if found is not None:  # the last piece, the beginning of a library movement
+            return pieces[:-1] + [found[0]], costs, found[1]
         proposed.add((first.start, first.end))
         if SPLIT_REPEATS:
             first = first_repetition(matcher, nodes, first, params, n_basis=options.n_basis)
@@ -348,7 +357,7 @@ def _global(matcher, nodes, params, options, learn, progress) -> tuple[list[Piec
         learn(first)
         if progress:
             progress(0.5)
-    return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs), costs
+    return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs), costs, None
 
 
 def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:
@@ -365,8 +374,11 @@ def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[
     return out
 
 
-def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
+def _greedy(
+    matcher, nodes, params, options, learn, partial: Partial, progress, n
+) -> tuple[list[Piece], PieceMatches | None]:
     pieces: list[Piece] = []
+    tail = None
     start = 0
     while True:
         span = nodes - start
@@ -376,9 +388,16 @@ def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
         match, best = (
             greedy_step(matcher, start, ends, params) if matcher.primitives else (None, None)
         )
+        new = None
         if match is None and options.learn:
             end = _evidence_end(matcher, nodes, start, params, options)
-            idx = learn(Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
+            new = Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3)))
+            runs_out = n - 1 - end < params.min_len - 1  # the last piece: it runs to the end
+            found = partial(replace(new, end=n - 1)) if runs_out else None
+            if found is not None:
+                (match, tail), new = found, None
+        if new is not None:
+            idx = learn(new)
             fit = matcher.match_one(idx, start, np.array([end]))
             match = Piece(
                 start,
@@ -396,7 +415,7 @@ def _greedy(matcher, nodes, params, options, learn, progress, n) -> list[Piece]:
         start = match.end
         if progress:
             progress(min(0.99, start / n))
-    return pieces
+    return pieces, tail
 
 
 def _evidence_end(matcher, nodes, start, params, options) -> int:

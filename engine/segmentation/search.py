@@ -221,7 +221,7 @@ def global_search(
             break
         pm = matches[i]
         if state == 0:
-            piece = _best_piece(pm, e)
+            piece = best_piece(pm, e)
         else:
             sc = float(pm.best()[1][e])
             piece = Piece(int(nodes[i]), int(nodes[j]), NEW, sc, 0.0, np.zeros((n_dof, 3)))
@@ -247,12 +247,12 @@ def greedy_step(
     _, sc = pm.best()
     dur = (ends - start) * params.dt
     k = int(np.argmax(dur * (sc - params.baseline)))
-    piece = _best_piece(pm, k)
+    piece = best_piece(pm, k)
     fit = -0.5 * piece.misfit
     return (piece if fit >= params.threshold else None), piece
 
 
-def _best_piece(pm: PieceMatches, e: int) -> Piece:
+def best_piece(pm: PieceMatches, e: int) -> Piece:
     """The piece from ``pm.start`` to its ``e``-th end, as its best primitive fits it."""
     m, sc = pm.best()
     p = int(m[e])
