@@ -8,15 +8,15 @@ equally well wherever it is cut, so that asymmetry decides: the global search cu
 start of the overlap, 13-30 samples before its middle (the boundary the fixtures and a
 person mark).
 
-:func:`finish_movements` moves each boundary between two pieces of primitives trained
-from demonstrations to the candidate node within :data:`HANDOVER_RADIUS` seconds whose
-two fits score best once ending early costs as much as starting late
-(:data:`END_COST` per unit of phase left, the same price as ``OFFSET_COST``), with the
-search's cut cost (which keeps a boundary at a stop, where movements pause, in place).
-Primitives and labels stay; learned primitives (``origin ==
-"learned"``, in this run or an earlier one) are left alone, as their completed
-trajectory runs past the piece they were learned from, so they always end "unfinished",
-and so are rhythmic ones (a cycle has no end).
+:func:`finish_movements` moves each boundary between two pieces of discrete primitives
+to the candidate node within :data:`HANDOVER_RADIUS` seconds whose two fits score best
+once ending early costs as much as starting late (:data:`END_COST` per unit of phase
+left, the same price as ``OFFSET_COST``), with the search's cut cost (which keeps a
+boundary at a stop, where movements pause, in place). Primitives and labels stay. A
+learned primitive (``origin == "learned"``, in this run or an earlier one) pays nothing
+for ending early: its completed trajectory runs past the piece it was learned from, so
+its own instances end "unfinished". Rhythmic primitives are left alone (a cycle has no
+end).
 """
 
 from __future__ import annotations
@@ -96,11 +96,13 @@ def finish_movements(
 
 
 def _movement(matcher: LibraryMatcher, piece: Piece) -> bool:
-    """Whether ``piece`` is explained by a discrete primitive trained from demonstrations."""
-    if piece.primitive < 0:
-        return False
-    primitive = matcher.primitives[piece.primitive]
-    return primitive.origin != "learned" and not primitive.rhythmic
+    """Whether ``piece`` is explained by a discrete primitive."""
+    return piece.primitive >= 0 and not matcher.primitives[piece.primitive].rhythmic
+
+
+def _end_cost(matcher: LibraryMatcher, piece: Piece) -> float:
+    """What ending ``piece``'s movement early costs per unit of phase (none if learned)."""
+    return 0.0 if matcher.primitives[piece.primitive].origin == "learned" else float(END_COST)
 
 
 def _left(phase0: FloatArray, tau: FloatArray, samples: FloatArray, dt: float) -> FloatArray:
@@ -114,15 +116,15 @@ def _values(
     """Score-seconds of the two pieces cut at each of ``near``, ending early priced."""
     first = matcher.match(int(prev.start), near)
     p = prev.primitive
-    head = (near - prev.start) * dt * first.score[p] - END_COST * _left(
+    head = (near - prev.start) * dt * first.score[p] - _end_cost(matcher, prev) * _left(
         first.phase0[p], first.tau[p], near - prev.start, dt
     )
     seconds = matcher.match_many([(int(m), np.array([int(nxt.end)])) for m in near])
-    q = nxt.primitive
+    q, q_cost = nxt.primitive, _end_cost(matcher, nxt)
     tail = np.array(
         [
             (nxt.end - m) * dt * pm.score[q, 0]
-            - END_COST * float(_left(pm.phase0[q, 0], pm.tau[q, 0], nxt.end - m, dt))
+            - q_cost * float(_left(pm.phase0[q, 0], pm.tau[q, 0], nxt.end - m, dt))
             for m, pm in zip(near, seconds, strict=True)
         ]
     )

@@ -61,15 +61,64 @@ def test_co_articulated_cuts_land_nearer_the_middle_of_the_overlap(
     assert np.mean(with_rule) < np.mean(without)
 
 
-def test_learned_and_rhythmic_pieces_keep_their_boundaries(drawing_library, blended):
-    """A boundary next to a learned primitive stays: its completion runs past its piece."""
+def _cut_errors_learning(library, sequences) -> list[float]:
+    """Cut errors with primitive ``k % 5`` of sequence ``k`` removed, learning on."""
+    errors = []
+    for k, seq in enumerate(sequences):
+        missing = seq.labels[k % len(seq.labels)]
+        lib = [p for p in library if p.name != missing]
+        result = engine.segment(seq.positions, seq.dt, lib, engine.SegmentOptions())
+        cuts = np.array([s.start for s in result.segments[1:]])
+        for truth in seq.boundaries[1:-1]:
+            errors.append(float(np.min(np.abs(cuts - truth))) if cuts.size else np.inf)
+    return errors
+
+
+def test_boundaries_of_learned_pieces_move_too(drawing_library, blended, monkeypatch):
+    """With one primitive missing, a learned primitive's boundaries move where both fits
+    finish (it pays nothing for ending early): more of the 160 cuts fall within 0.1 s than
+    when learned pieces keep theirs (120 against 118 when written), and the mean error
+    falls."""
+    with_learned = _cut_errors_learning(drawing_library, blended)
+
+    def library_only(matcher, piece):
+        prim = matcher.primitives[piece.primitive] if piece.primitive >= 0 else None
+        return prim is not None and prim.origin != "learned" and not prim.rhythmic
+
+    monkeypatch.setattr(handover, "_movement", library_only)
+    without = _cut_errors_learning(drawing_library, blended)
+    tolerance = 0.1 / drawing.DT
+    hits_with = sum(e <= tolerance for e in with_learned)
+    hits_without = sum(e <= tolerance for e in without)
+    assert hits_with >= hits_without + 2, (hits_with, hits_without)
+    finite = np.isfinite(with_learned) & np.isfinite(without)
+    assert np.mean(np.array(with_learned)[finite]) < np.mean(np.array(without)[finite])
+
+
+def test_a_learned_piece_pays_nothing_for_ending_early(drawing_library, blended):
+    """Its completion runs past its piece: its own instances end "unfinished"."""
     seq = blended[0]
-    result = engine.segment(seq.positions, seq.dt, drawing_library, engine.SegmentOptions())
-    learned = engine.learn_primitive(
-        seq.positions[: result.segments[0].end + 1], seq.dt, name="new-1", key="new-1"
-    )
+    learned = engine.learn_primitive(seq.positions[:120], seq.dt, name="new-1", key="new-1")
     matcher = engine.segmentation.pipeline.library_matcher(
         seq.positions, seq.dt, [learned, *drawing_library], engine.SegmentOptions()
+    )
+    theta = np.zeros((2, 3))
+    assert handover._end_cost(matcher, Piece(0, 100, 0, 0.0, 1.0, theta)) == 0.0
+    assert handover._end_cost(matcher, Piece(0, 100, 1, 0.0, 1.0, theta)) == handover.END_COST
+
+
+def test_a_boundary_next_to_a_rhythmic_piece_stays(drawing_library, blended):
+    """A cycle has no end to finish."""
+    t = np.arange(0, 4.0, drawing.DT)
+    circle = [
+        np.column_stack([0.05 * np.cos(2 * np.pi * t / p), 0.05 * np.sin(2 * np.pi * t / p)])
+        for p in (0.9, 1.0, 1.1)
+    ]
+    rhythmic = engine.train_primitive(circle, drawing.DT, name="circle")
+    assert rhythmic.rhythmic
+    seq = blended[0]
+    matcher = engine.segmentation.pipeline.library_matcher(
+        seq.positions, seq.dt, [rhythmic, *drawing_library], engine.SegmentOptions()
     )
     nodes = np.arange(0, seq.positions.shape[0], 5, dtype=np.int64)
     theta = np.zeros((2, 3))
