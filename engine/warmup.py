@@ -3,9 +3,10 @@
 The kernels in :mod:`engine.matching.kernels` and :mod:`engine.matching.table_kernels` (and the DTW
 baseline's distance in :mod:`engine.segmentation.dtw`, the candidate minima in
 :mod:`engine.segmentation.candidates`, the rhythmic scoring of
-:mod:`engine.matching.rhythmic`) are compiled on first use (about 7 s) and cached on disk;
-:func:`warm_up` triggers that on a tiny synthetic primitive, so a container image or a
-worker process can pay it before the first job arrives.
+:mod:`engine.matching.rhythmic`, the rollout's recurrence in :mod:`engine.primitives.dmp`)
+are compiled on first use (about 7 s) and cached on disk; :func:`warm_up` triggers that
+on a tiny synthetic primitive, so a container image or a worker process can pay it
+before the first job arrives.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from engine.matching.response import response_bank
 from engine.matching.scoring import fit_piece_ends, tau_grid
 from engine.primitives.primitive import Primitive
+from engine.primitives.rollout import rollout
 from engine.primitives.training import train_primitive
 from engine.segmentation.candidates import local_minima
 from engine.segmentation.dtw import dtw_distance
@@ -49,6 +51,7 @@ def warm_up() -> float:
         bank, y, lengths, 1.0, noise=prim.noise, anchored=~prim.scaled, anchor=prim.delta_g
     )
     dtw_distance(y[:3], y[:5])
+    rollout(prim, start=np.zeros(2), goal=np.array([1.0, 0.0]), duration=0.5, dt=dt)
     local_minima(np.array([1.0, 0.0, 1.0]))
     _warm_rhythmic()
     return time.perf_counter() - t0

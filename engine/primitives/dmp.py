@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
@@ -302,13 +303,26 @@ def rollout(
     s = np.where(scaled, (goal - start) / np.where(scaled, delta_g, 1.0), 1.0)
     u = alpha_z * beta_z * goal[None, :] + s[None, :] * f
     z = np.zeros_like(start) if start_velocity is None else np.asarray(start_velocity) / tau
-    p = start.copy()
-    out = np.empty((n_steps, start.shape[0]))
+    return _step_through(phi, gamma, np.ascontiguousarray(u), z.astype(float), start.copy())
+
+
+@njit(cache=True, nogil=True)
+def _step_through(
+    phi: FloatArray, gamma: FloatArray, u: FloatArray, z: FloatArray, p: FloatArray
+) -> FloatArray:
+    """Positions of ``[z, p]_k = phi [z, p]_{k-1} + gamma u_{k-1}`` from ``(z, p)``.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, n_dof), ``n_steps = u.shape[0]``
+    """
+    n_steps, n_dof = u.shape
+    out = np.empty((n_steps, n_dof))
     out[0] = p
     for k in range(1, n_steps):
-        z, p = (
-            phi[0, 0] * z + phi[0, 1] * p + gamma[0] * u[k - 1],
-            phi[1, 0] * z + phi[1, 1] * p + gamma[1] * u[k - 1],
-        )
-        out[k] = p
+        for d in range(n_dof):
+            zn = phi[0, 0] * z[d] + phi[0, 1] * p[d] + gamma[0] * u[k - 1, d]
+            p[d] = phi[1, 0] * z[d] + phi[1, 1] * p[d] + gamma[1] * u[k - 1, d]
+            z[d] = zn
+            out[k, d] = p[d]
     return out

@@ -29,6 +29,7 @@ from engine.segmentation.confidence import confidence_fields
 from engine.segmentation.cut_off import cut_off, partial_fit
 from engine.segmentation.cut_prior import cut_costs, stopped_at
 from engine.segmentation.dtw import dtw_segment
+from engine.segmentation.explained import explained_samples
 from engine.segmentation.handover import finish_movements
 from engine.segmentation.repeats import first_repetition, novel_part, stops_end_movements
 from engine.segmentation.reported_cuts import reported_cuts
@@ -57,7 +58,8 @@ Partial = Callable[[Piece], tuple[Piece, PieceMatches] | None]
 #: Most primitives one run may learn.
 MAX_LEARNED = 20
 #: A new piece may not lie wholly in samples that the search without new pieces explains
-#: with library pieces of misfit (reduced chi-square) below this. Such a "new" piece only
+#: with library pieces of misfit (reduced chi-square) below this, in the piece and near
+#: the sample (:mod:`engine.segmentation.explained`). Such a "new" piece only
 #: won because one piece across a blend of two library movements is cheaper than a cut
 #: there (the extent-relative noise model favours long pieces), not because nothing
 #: explains it. ``None`` turns the check off. Complete-library true matches have misfit
@@ -331,7 +333,8 @@ def _global(
     while learned <= MAX_LEARNED:
         explained = None
         if options.learn and VERIFY_MISFIT is not None:
-            explained = _explained(
+            explained = explained_samples(
+                matcher,
                 global_search(matcher, nodes, params, allow_new=False, cut_cost=costs),
                 matcher.y.shape[0],
                 VERIFY_MISFIT,
@@ -358,20 +361,6 @@ def _global(
         if progress:
             progress(0.5)
     return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs), costs, None
-
-
-def _explained(library_only: Sequence[Piece], n: int, misfit: float) -> NDArray[np.bool_]:
-    """Per sample: whether the library piece covering it fits with misfit below ``misfit``.
-
-    Sample ``i`` belongs to the piece with ``start <= i < end`` (the last sample to the
-    last piece).
-    """
-    out = np.zeros(n, dtype=bool)
-    for p in library_only:
-        out[p.start : p.end] = p.misfit < misfit
-    if library_only:
-        out[-1] = library_only[-1].misfit < misfit
-    return out
 
 
 def _greedy(

@@ -6,13 +6,16 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from engine.matching.matcher import LibraryMatcher
 from engine.matching.scoring import length_scale
+from engine.segmentation import explained
 from engine.segmentation import pipeline as segmentation
+from engine.segmentation.explained import explained_samples, sample_misfits
 from engine.segmentation.pipeline import segment
 from engine.segmentation.result import SegmentOptions
-from engine.segmentation.search import NEW, Piece, SearchParams, global_search
+from engine.segmentation.search import EXPLAINED_SHARE, NEW, Piece, SearchParams, global_search
 from fixtures import drawing
 from fixtures.sequences import make_sequence
 
@@ -56,15 +59,45 @@ def test_no_new_piece_inside_explained_samples(drawing_library, held_out_instanc
     ]
 
 
-def test_explained_marks_the_samples_of_well_fitting_pieces():
-    """Samples start .. end - 1 of each piece carry its verdict; the last sample the last's."""
+def test_explained_marks_the_samples_of_well_fitting_pieces(monkeypatch):
+    """Samples start .. end - 1 of each piece carry its verdict; the last sample the last's
+    (each piece's mean alone, ``LOCAL_WINDOW = None``)."""
+    monkeypatch.setattr(explained, "LOCAL_WINDOW", None)
     pieces = [
         Piece(0, 4, 0, 0.0, 1.0, np.zeros((1, 3)), misfit=0.2),
         Piece(4, 7, 1, 0.0, 1.0, np.zeros((1, 3)), misfit=0.9),
         Piece(7, 9, 0, 0.0, 1.0, np.zeros((1, 3)), misfit=0.1),
     ]
-    out = segmentation._explained(pieces, 10, 0.5)
+    out = explained_samples(None, pieces, 10, 0.5)
     assert out.tolist() == [True] * 4 + [False] * 3 + [True] * 3
+
+
+def test_a_piece_explains_only_the_samples_it_fits(
+    drawing_library, held_out_instances, monkeypatch
+):
+    """Library pieces stretched over a movement the library lacks keep mean misfits below
+    the limit, yet most of the missing movement's samples are not explained: a new piece
+    may lie there (with the local window on; off by default)."""
+    monkeypatch.setattr(explained, "LOCAL_WINDOW", 0.4)
+    seq = _table2_sequence(held_out_instances, 1)
+    lib = [p for p in drawing_library if p.name != "squiggle-long"]
+    matcher, nodes, params = _matcher_and_nodes(seq, lib)
+    pieces = global_search(matcher, nodes, params, allow_new=False)
+    n = seq.positions.shape[0]
+    whole = np.zeros(n, dtype=bool)
+    for p in pieces:
+        whole[p.start : p.end] = p.misfit < 1.0
+    whole[-1] = pieces[-1].misfit < 1.0
+    local = explained_samples(matcher, pieces, n, 1.0)
+    assert not np.any(local & ~whole)  # never more than the pieces' means allow
+    for p in pieces:
+        chi = sample_misfits(matcher, p)
+        assert np.mean(chi) == pytest.approx(p.misfit, rel=0.35)
+    b = seq.boundaries
+    k = seq.labels.index("squiggle-long")
+    missing = slice(b[k], b[k + 1])
+    assert np.mean(whole[missing]) == 1.0  # the pieces' means hide it
+    assert np.mean(local[missing]) < EXPLAINED_SHARE
 
 
 def test_library_movements_teach_nothing(drawing_library, held_out_instances):

@@ -1,0 +1,93 @@
+"""Which samples the library explains well: where a new piece may not lie.
+
+Before a search that may create new pieces, the pipeline runs the search without them
+and marks the samples its library pieces explain (``VERIFY_MISFIT`` in
+:mod:`engine.segmentation.pipeline`); a new piece lying mostly on marked samples is not
+allowed (:func:`engine.segmentation.search.global_search`). Such a "new" piece only won
+because one piece across the blend of two library movements is cheaper than a cut.
+
+A piece's misfit is a mean over its samples, so a library piece that stretched over a
+movement the library lacks (its own movement fitted well, the missing one badly) can
+have a mean below the limit and hide the missing movement from the search. With
+:data:`LOCAL_WINDOW` set, within a piece whose mean is below the limit a sample is
+explained only where the fit's residual, smoothed over that many seconds, is below it
+too (:func:`sample_misfits`: the residual of the rollout at the fitted parameters, per
+DOF over the primitive's noise at the piece's extent, divided by the primitive's
+calibration, as the misfit is). It is off by default: it finds more missing movements
+on synthetic and handwriting data, but on real demonstrations, which their primitives
+fit unevenly, it lets spurious new pieces in.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import uniform_filter1d
+
+from engine.kinematics import piece_extent
+from engine.matching.matcher import LibraryMatcher
+from engine.matching.scoring import EXTENT_FLOOR, NOISE_FLOOR
+from engine.primitives.rollout import rollout
+from engine.segmentation.search import Piece
+
+FloatArray = NDArray[np.float64]
+
+#: Seconds over which a fit's residual is averaged before it is compared with the limit;
+#: ``None`` (the default): each piece's mean only. 0.4 s gains on Table 2 and LASA but
+#: loses real carrot labels with learning on (docs/decisions.md, *explained.py*).
+LOCAL_WINDOW: float | None = None
+
+
+def sample_misfits(matcher: LibraryMatcher, piece: Piece) -> FloatArray:
+    """Calibrated misfit of each sample of a library piece, shape (end - start + 1,).
+
+    The squared residual of the rollout at the piece's fitted ``tau``, ``(g, p0, v0)``
+    and phase offset, per DOF over the primitive's noise ``noise * E**2`` (``E`` the
+    piece's extent), averaged over DOF and divided by the primitive's calibration. Its
+    mean is about the piece's misfit (the misfit also counts the fitted parameters).
+    """
+    primitive = matcher.primitives[piece.primitive]
+    a, b = int(piece.start), int(piece.end)
+    y = matcher.y[a : b + 1]
+    path = rollout(
+        primitive,
+        start=piece.theta[:, 1],
+        goal=piece.theta[:, 0],
+        duration=1.0 / piece.tau,
+        dt=matcher.dt,
+        n_steps=b - a + 1,
+        start_velocity=piece.theta[:, 2],
+        phase0=piece.phase0,
+    )
+    extent = max(float(piece_extent(y)[-1]), EXTENT_FLOOR * matcher.scale)
+    noise = np.maximum(primitive.noise, NOISE_FLOOR) * extent**2
+    chi = np.mean((y - path) ** 2 / noise, axis=1)
+    return chi / float(matcher.calibration[piece.primitive])
+
+
+def explained_samples(
+    matcher: LibraryMatcher, library_only: Sequence[Piece], n: int, misfit: float
+) -> NDArray[np.bool_]:
+    """Per sample: whether the library piece covering it explains it within ``misfit``.
+
+    Sample ``i`` belongs to the piece with ``start <= i < end`` (the last sample to the
+    last piece). A piece whose misfit is not below ``misfit`` explains none of its
+    samples; one whose misfit is explains those where :func:`sample_misfits`, averaged
+    over :data:`LOCAL_WINDOW` seconds, is below it (all of them for a rhythmic piece).
+    """
+    out = np.zeros(n, dtype=bool)
+    for p in library_only:
+        if not p.misfit < misfit:
+            continue
+        if LOCAL_WINDOW is None or matcher.primitives[p.primitive].rhythmic:
+            out[p.start : p.end] = True
+            continue
+        chi = sample_misfits(matcher, p)
+        width = min(max(1, int(round(LOCAL_WINDOW / matcher.dt))), chi.shape[0])
+        local = uniform_filter1d(chi, size=width, mode="nearest")
+        out[p.start : p.end] = local[:-1] < misfit
+    if library_only:
+        out[-1] = library_only[-1].misfit < misfit
+    return out
