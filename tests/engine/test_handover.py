@@ -33,16 +33,30 @@ def blended() -> list:
     ]
 
 
-def _cut_errors(library, sequences) -> list[float]:
+def _cut_errors(library, sequences, *, one_missing: bool = False) -> list[float]:
+    """Samples from each true cut to the nearest cut found (learning off); with
+    ``one_missing``, primitive ``k % 5`` of sequence ``k`` removed and learning on."""
     errors = []
-    for seq in sequences:
-        result = engine.segment(
-            seq.positions, seq.dt, library, engine.SegmentOptions(search="global", learn=False)
-        )
+    for k, seq in enumerate(sequences):
+        lib, options = library, engine.SegmentOptions(search="global", learn=False)
+        if one_missing:
+            missing = seq.labels[k % len(seq.labels)]
+            lib, options = [p for p in library if p.name != missing], engine.SegmentOptions()
+        result = engine.segment(seq.positions, seq.dt, lib, options)
         cuts = np.array([s.start for s in result.segments[1:]])
         for truth in seq.boundaries[1:-1]:
             errors.append(float(np.min(np.abs(cuts - truth))) if cuts.size else np.inf)
     return errors
+
+
+def _assert_nearer(with_rule: list[float], without: list[float]) -> None:
+    """At least 2 more cuts within 0.1 s, and a lower mean error where both found one."""
+    tolerance = 0.1 / drawing.DT
+    hits_with = sum(e <= tolerance for e in with_rule)
+    hits_without = sum(e <= tolerance for e in without)
+    assert hits_with >= hits_without + 2, (hits_with, hits_without)
+    finite = np.isfinite(with_rule) & np.isfinite(without)
+    assert np.mean(np.array(with_rule)[finite]) < np.mean(np.array(without)[finite])
 
 
 def test_co_articulated_cuts_land_nearer_the_middle_of_the_overlap(
@@ -53,25 +67,7 @@ def test_co_articulated_cuts_land_nearer_the_middle_of_the_overlap(
     written), and the mean cut error falls."""
     with_rule = _cut_errors(drawing_library, blended)
     monkeypatch.setattr(handover, "END_COST", None)
-    without = _cut_errors(drawing_library, blended)
-    tolerance = 0.1 / drawing.DT
-    hits_with = sum(e <= tolerance for e in with_rule)
-    hits_without = sum(e <= tolerance for e in without)
-    assert hits_with >= hits_without + 2, (hits_with, hits_without)
-    assert np.mean(with_rule) < np.mean(without)
-
-
-def _cut_errors_learning(library, sequences) -> list[float]:
-    """Cut errors with primitive ``k % 5`` of sequence ``k`` removed, learning on."""
-    errors = []
-    for k, seq in enumerate(sequences):
-        missing = seq.labels[k % len(seq.labels)]
-        lib = [p for p in library if p.name != missing]
-        result = engine.segment(seq.positions, seq.dt, lib, engine.SegmentOptions())
-        cuts = np.array([s.start for s in result.segments[1:]])
-        for truth in seq.boundaries[1:-1]:
-            errors.append(float(np.min(np.abs(cuts - truth))) if cuts.size else np.inf)
-    return errors
+    _assert_nearer(with_rule, _cut_errors(drawing_library, blended))
 
 
 def test_boundaries_of_learned_pieces_move_too(drawing_library, blended, monkeypatch):
@@ -79,20 +75,14 @@ def test_boundaries_of_learned_pieces_move_too(drawing_library, blended, monkeyp
     finish (it pays nothing for ending early): more of the 160 cuts fall within 0.1 s than
     when learned pieces keep theirs (120 against 118 when written), and the mean error
     falls."""
-    with_learned = _cut_errors_learning(drawing_library, blended)
+    with_learned = _cut_errors(drawing_library, blended, one_missing=True)
 
     def library_only(matcher, piece):
         prim = matcher.primitives[piece.primitive] if piece.primitive >= 0 else None
         return prim is not None and prim.origin != "learned" and not prim.rhythmic
 
     monkeypatch.setattr(handover, "_movement", library_only)
-    without = _cut_errors_learning(drawing_library, blended)
-    tolerance = 0.1 / drawing.DT
-    hits_with = sum(e <= tolerance for e in with_learned)
-    hits_without = sum(e <= tolerance for e in without)
-    assert hits_with >= hits_without + 2, (hits_with, hits_without)
-    finite = np.isfinite(with_learned) & np.isfinite(without)
-    assert np.mean(np.array(with_learned)[finite]) < np.mean(np.array(without)[finite])
+    _assert_nearer(with_learned, _cut_errors(drawing_library, blended, one_missing=True))
 
 
 def test_a_learned_piece_pays_nothing_for_ending_early(drawing_library, blended):
