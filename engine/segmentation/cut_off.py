@@ -64,7 +64,7 @@ def partial_fit(
     learned: Sequence[Primitive],
     piece: Piece,
     window: Window,
-) -> tuple[Piece, PieceMatches]:
+) -> tuple[Piece, PieceMatches] | None:
     """``piece`` fitted as the beginning of each primitive, the best first.
 
     A one-off matcher on the piece alone: rows for the movement durations the piece may
@@ -74,8 +74,9 @@ def partial_fit(
 
     Returns
     -------
-    (Piece, PieceMatches)
-        The best fit, and every primitive's (``start`` and ``ends`` in the recording).
+    (Piece, PieceMatches) or None
+        The best fit, and every primitive's (``start`` and ``ends`` in the recording);
+        ``None`` if no primitive can cover the piece at all.
     """
     a = int(piece.start)
     span = (int(piece.end) - a + 1) * matcher.dt
@@ -101,4 +102,5 @@ def partial_fit(
         tail.add(prim, cache=False)
     pm = tail.match(0, np.array([int(piece.end) - a]))
     pm = replace(pm, start=a, ends=pm.ends + a)
-    return best_piece(pm, 0), pm
+    best = best_piece(pm, 0)
+    return (best, pm) if np.isfinite(best.score) else None

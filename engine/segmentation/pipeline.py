@@ -58,8 +58,8 @@ Partial = Callable[[Piece], tuple[Piece, PieceMatches] | None]
 #: Most primitives one run may learn.
 MAX_LEARNED = 20
 #: A new piece may not lie wholly in samples that the search without new pieces explains
-#: with library pieces of misfit (reduced chi-square) below this, in the piece and near
-#: the sample (:mod:`engine.segmentation.explained`). Such a "new" piece only
+#: with library pieces of misfit (reduced chi-square) below this
+#: (:mod:`engine.segmentation.explained`). Such a "new" piece only
 #: won because one piece across a blend of two library movements is cheaper than a cut
 #: there (the extent-relative noise model favours long pieces), not because nothing
 #: explains it. ``None`` turns the check off. Complete-library true matches have misfit
@@ -297,16 +297,15 @@ def _labelled(
 ) -> dict:
     """The confidence fields of a segment; ``matches``: its fits, if not the matcher's."""
     pm = matches or matcher.match(int(piece.start), np.array([int(piece.end)]))
-    gap = params.new_penalty - params.penalty
-    kw = {"threshold": params.threshold, "penalty_gap": gap}
     return confidence_fields(
         pm,
         piece.primitive,
         matcher.primitives,
         matcher.calibration,
         params.dt,
+        threshold=params.threshold,
+        penalty_gap=params.new_penalty - params.penalty,
         min_confidence=options.min_confidence,
-        **kw,
     )
 
 
@@ -319,7 +318,8 @@ def _global(
     matcher, nodes, params, options, learn, partial: Partial, progress
 ) -> tuple[list[Piece], FloatArray, PieceMatches | None]:
     """The global search's pieces, learning as it goes, the cut costs it used, and the
-    matches of a last piece the recording cuts off, if the library explains it so."""
+    library's matches of a last piece the recording cuts off (labelled by its partial
+    fit, not learned; ``None`` if there is none)."""
     split_at_stops = repeats.SPLIT_AT_STOPS and stops_end_movements(matcher.primitives)
     if not matcher.primitives:
         # Nothing to compare a new piece with yet: the first primitive is the first
