@@ -8,14 +8,15 @@ because one piece across the blend of two library movements is cheaper than a cu
 
 A piece's misfit is a mean over its samples, so a library piece that stretched over a
 movement the library lacks (its own movement fitted well, the missing one badly) can
-have a mean below the limit and hide the missing movement from the search. With
-:data:`LOCAL_WINDOW` set, within a piece whose mean is below the limit a sample is
-explained only where the fit's residual, smoothed over that many seconds, is below it
-too (:func:`sample_misfits`: the residual of the rollout at the fitted parameters, per
-DOF over the primitive's noise at the piece's extent, divided by the primitive's
-calibration, as the misfit is). It is off by default: it finds more missing movements
-on synthetic and handwriting data, but on real demonstrations, which their primitives
-fit unevenly, it lets spurious new pieces in.
+have a mean below the limit and hide the missing movement from the search. Such a piece
+is long for its primitive: its fitted movement lasts more than :data:`LONG_RATIO` times
+the primitive's median demonstrated duration. Within a long discrete piece whose mean is
+below the limit, a sample is explained only where the fit's residual, averaged over
+:data:`LOCAL_WINDOW` seconds, is below it too (:func:`sample_misfits`: the residual of
+the rollout at the fitted parameters, per DOF over the primitive's noise at the piece's
+extent, divided by the primitive's calibration, as the misfit is). Pieces of ordinary
+length keep their mean's verdict: real demonstrations are fitted unevenly along a
+movement, and a local criterion on every piece let spurious new pieces in there.
 """
 
 from __future__ import annotations
@@ -29,15 +30,18 @@ from scipy.ndimage import uniform_filter1d
 from engine.kinematics import piece_extent
 from engine.matching.matcher import LibraryMatcher
 from engine.matching.scoring import EXTENT_FLOOR, NOISE_FLOOR
+from engine.primitives.primitive import Primitive
 from engine.primitives.rollout import rollout
 from engine.segmentation.search import Piece
 
 FloatArray = NDArray[np.float64]
 
-#: Seconds over which a fit's residual is averaged before it is compared with the limit;
-#: ``None`` (the default): each piece's mean only. 0.4 s gains on Table 2 and LASA but
-#: loses real carrot labels with learning on (docs/decisions.md, *explained.py*).
-LOCAL_WINDOW: float | None = None
+#: Seconds over which a fit's residual is averaged before it is compared with the limit,
+#: in a long piece; ``None``: each piece's mean only (docs/decisions.md, *explained.py*).
+LOCAL_WINDOW: float | None = 0.4
+#: A discrete piece is long, and judged locally, when its fitted movement lasts more than
+#: this many times its primitive's median demonstrated duration (0: every piece).
+LONG_RATIO = 1.4
 
 
 def sample_misfits(matcher: LibraryMatcher, piece: Piece) -> FloatArray:
@@ -67,6 +71,20 @@ def sample_misfits(matcher: LibraryMatcher, piece: Piece) -> FloatArray:
     return chi / float(matcher.calibration[piece.primitive])
 
 
+def is_long(primitive: Primitive, piece: Piece) -> bool:
+    """Whether ``piece``'s fitted movement (``1 / tau`` seconds) lasts more than
+    :data:`LONG_RATIO` times ``primitive``'s median demonstrated duration.
+
+    Rhythmic primitives (a phase of any number of cycles is one piece) and primitives
+    without a record of their demonstrations (documents exported before it) are never
+    long.
+    """
+    demos = primitive.demonstrations
+    if primitive.rhythmic or demos is None or not piece.tau > 0:
+        return False
+    return 1.0 / piece.tau > LONG_RATIO * float(np.median(demos.durations))
+
+
 def explained_samples(
     matcher: LibraryMatcher, library_only: Sequence[Piece], n: int, misfit: float
 ) -> NDArray[np.bool_]:
@@ -74,14 +92,15 @@ def explained_samples(
 
     Sample ``i`` belongs to the piece with ``start <= i < end`` (the last sample to the
     last piece). A piece whose misfit is not below ``misfit`` explains none of its
-    samples; one whose misfit is explains those where :func:`sample_misfits`, averaged
-    over :data:`LOCAL_WINDOW` seconds, is below it (all of them for a rhythmic piece).
+    samples; one whose misfit is explains all of them unless it is long for its
+    primitive (:func:`is_long`), and then those where :func:`sample_misfits`, averaged
+    over :data:`LOCAL_WINDOW` seconds, is below it.
     """
     out = np.zeros(n, dtype=bool)
     for p in library_only:
         if not p.misfit < misfit:
             continue
-        if LOCAL_WINDOW is None or matcher.primitives[p.primitive].rhythmic:
+        if LOCAL_WINDOW is None or not is_long(matcher.primitives[p.primitive], p):
             out[p.start : p.end] = True
             continue
         chi = sample_misfits(matcher, p)

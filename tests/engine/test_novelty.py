@@ -5,6 +5,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -77,8 +79,9 @@ def test_a_piece_explains_only_the_samples_it_fits(
 ):
     """Library pieces stretched over a movement the library lacks keep mean misfits below
     the limit, yet most of the missing movement's samples are not explained: a new piece
-    may lie there (with the local window on; off by default)."""
+    may lie there (the local criterion on every piece, ``LONG_RATIO = 0``)."""
     monkeypatch.setattr(explained, "LOCAL_WINDOW", 0.4)
+    monkeypatch.setattr(explained, "LONG_RATIO", 0.0)
     seq = _table2_sequence(held_out_instances, 1)
     lib = [p for p in drawing_library if p.name != "squiggle-long"]
     matcher, nodes, params = _matcher_and_nodes(seq, lib)
@@ -98,6 +101,50 @@ def test_a_piece_explains_only_the_samples_it_fits(
     missing = slice(b[k], b[k + 1])
     assert np.mean(whole[missing]) == 1.0  # the pieces' means hide it
     assert np.mean(local[missing]) < EXPLAINED_SHARE
+
+
+def test_only_a_piece_long_for_its_primitive_is_judged_locally(drawing_library):
+    """A fitted movement over ``LONG_RATIO`` times the primitive's median demonstrated
+    duration is long; one of ordinary length, or with no record of its demonstrations,
+    is not."""
+    prim = drawing_library[0]
+    median = float(np.median(prim.demonstrations.durations))
+
+    def piece(duration: float) -> Piece:
+        return Piece(0, 100, 0, 0.0, 1.0 / duration, np.zeros((prim.n_dof, 3)), misfit=0.5)
+
+    assert explained.is_long(prim, piece(1.05 * explained.LONG_RATIO * median))
+    assert not explained.is_long(prim, piece(0.95 * explained.LONG_RATIO * median))
+    assert not explained.is_long(prim, piece(median))
+    bare = dataclasses.replace(prim, demonstrations=None)
+    assert not explained.is_long(bare, piece(3.0 * explained.LONG_RATIO * median))
+
+
+@pytest.mark.parametrize(("seed", "k"), [(25, 17), (28, 0)])
+def test_a_movement_hidden_under_a_long_library_piece_is_learned(seed, k, monkeypatch):
+    """Co-articulated Table 2 sequences of seeds no constant was chosen on, semicircle-lt
+    missing. Judged by its mean alone, a library piece stretched over it hides it and
+    nothing is learned there; judged locally, as a piece long for its primitive is, it is
+    learned and the whole sequence comes out right."""
+    from benchmarks.metrics import assign_segments, score_sequence
+    from benchmarks.table2 import build_sequences
+    from engine.primitives.training import train_primitive
+
+    demos, dt = drawing.library_demonstrations(seed)
+    lib = [train_primitive(v, dt, name=n) for n, v in demos.items() if n != "semicircle-lt"]
+    seq = build_sequences(20, seed, "coarticulated")[k]
+    assert "semicircle-lt" in seq.labels
+
+    def run():
+        r = segment(seq.positions, DT, lib, SegmentOptions(learn=True))
+        owners = assign_segments(r.segments, seq.boundaries)
+        hidden = [s for s, lab in zip(owners, seq.labels, strict=True) if lab == "semicircle-lt"]
+        score = score_sequence(r.segments, seq.boundaries, seq.labels, DT, missing="semicircle-lt")
+        return all(s.learned for s in hidden), score.sequence_correct
+
+    assert run() == (True, True)
+    monkeypatch.setattr(explained, "LOCAL_WINDOW", None)
+    assert run() == (False, False)
 
 
 def test_library_movements_teach_nothing(drawing_library, held_out_instances):
