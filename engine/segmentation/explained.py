@@ -13,8 +13,12 @@ is long for its primitive: its fitted movement lasts more than :data:`LONG_RATIO
 the primitive's median demonstrated duration. Within a long discrete piece whose mean is
 below the limit, a sample is explained only where the fit's residual, averaged over
 :data:`LOCAL_WINDOW` seconds, is below it too (:func:`sample_misfits`: the residual of
-the rollout at the fitted parameters, per DOF over the primitive's noise at the piece's
-extent, divided by the primitive's calibration, as the misfit is). Pieces of ordinary
+the rollout at the fitted parameters, per DOF over the primitive's noise, divided by the
+primitive's calibration, as the misfit is). The noise a primitive learned is relative
+to the extent of one of its movements, and a piece over two movements spans more than
+one does: the noise at each sample is taken at the extent of the recording within one
+median demonstrated duration around it (:data:`EXTENT_WINDOW`), not at the whole
+piece's. Pieces of ordinary
 length keep their mean's verdict: real demonstrations are fitted unevenly along a
 movement, and a local criterion on every piece let spurious new pieces in there.
 """
@@ -25,7 +29,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import uniform_filter1d
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 from engine.kinematics import piece_extent
 from engine.matching.matcher import LibraryMatcher
@@ -42,15 +46,24 @@ LOCAL_WINDOW: float | None = 0.4
 #: A discrete piece is long, and judged locally, when its fitted movement lasts more than
 #: this many times its primitive's median demonstrated duration (0: every piece).
 LONG_RATIO = 1.4
+#: In a long piece, the noise at each sample is taken at the extent of the recording
+#: within this share of the primitive's median demonstrated duration around it (``None``:
+#: at the whole piece's extent). A primitive learned in a run keeps the piece's extent:
+#: its one demonstration is a piece the search cut, not a measured movement.
+EXTENT_WINDOW: float | None = 1.0
 
 
-def sample_misfits(matcher: LibraryMatcher, piece: Piece) -> FloatArray:
+def sample_misfits(
+    matcher: LibraryMatcher, piece: Piece, *, window: float | None = None
+) -> FloatArray:
     """Calibrated misfit of each sample of a library piece, shape (end - start + 1,).
 
     The squared residual of the rollout at the piece's fitted ``tau``, ``(g, p0, v0)``
-    and phase offset, per DOF over the primitive's noise ``noise * E**2`` (``E`` the
-    piece's extent), averaged over DOF and divided by the primitive's calibration. Its
-    mean is about the piece's misfit (the misfit also counts the fitted parameters).
+    and phase offset, per DOF over the primitive's noise ``noise * E**2``, averaged over
+    DOF and divided by the primitive's calibration. ``E`` is the piece's extent, so the
+    mean is about the piece's misfit (the misfit also counts the fitted parameters);
+    with ``window`` (seconds) it is, at each sample, the extent of the recording within
+    a window that long centred on it (inside the piece).
     """
     primitive = matcher.primitives[piece.primitive]
     a, b = int(piece.start), int(piece.end)
@@ -65,10 +78,23 @@ def sample_misfits(matcher: LibraryMatcher, piece: Piece) -> FloatArray:
         start_velocity=piece.theta[:, 2],
         phase0=piece.phase0,
     )
-    extent = max(float(piece_extent(y)[-1]), EXTENT_FLOOR * matcher.scale)
-    noise = np.maximum(primitive.noise, NOISE_FLOOR) * extent**2
+    floor = EXTENT_FLOOR * matcher.scale
+    if window is None:
+        extent = np.full(y.shape[0], max(float(piece_extent(y)[-1]), floor))
+    else:
+        extent = np.maximum(_window_extent(y, int(round(window / matcher.dt))), floor)
+    noise = np.maximum(primitive.noise, NOISE_FLOOR) * extent[:, None] ** 2
     chi = np.mean((y - path) ** 2 / noise, axis=1)
     return chi / float(matcher.calibration[piece.primitive])
+
+
+def _window_extent(y: FloatArray, width: int) -> FloatArray:
+    """Largest range over DOF of ``y`` (n, n_dof) within ``width`` samples centred on
+    each sample (clipped at the ends), shape (n,)."""
+    size = min(max(1, width), 2 * y.shape[0] + 1)
+    top = maximum_filter1d(y, size=size, axis=0, mode="nearest")
+    bottom = minimum_filter1d(y, size=size, axis=0, mode="nearest")
+    return np.max(top - bottom, axis=1)
 
 
 def is_long(primitive: Primitive, piece: Piece) -> bool:
@@ -83,6 +109,14 @@ def is_long(primitive: Primitive, piece: Piece) -> bool:
     if primitive.rhythmic or demos is None or not piece.tau > 0:
         return False
     return 1.0 / piece.tau > LONG_RATIO * float(np.median(demos.durations))
+
+
+def _extent_window(primitive: Primitive) -> float | None:
+    """Seconds around each sample whose extent sets a long piece's noise (see
+    :data:`EXTENT_WINDOW`), or ``None`` for the piece's own extent."""
+    if EXTENT_WINDOW is None or primitive.origin == "learned":
+        return None
+    return EXTENT_WINDOW * float(np.median(primitive.demonstrations.durations))
 
 
 def explained_samples(
@@ -103,7 +137,7 @@ def explained_samples(
         if LOCAL_WINDOW is None or not is_long(matcher.primitives[p.primitive], p):
             out[p.start : p.end] = True
             continue
-        chi = sample_misfits(matcher, p)
+        chi = sample_misfits(matcher, p, window=_extent_window(matcher.primitives[p.primitive]))
         width = min(max(1, int(round(LOCAL_WINDOW / matcher.dt))), chi.shape[0])
         local = uniform_filter1d(chi, size=width, mode="nearest")
         out[p.start : p.end] = local[:-1] < misfit

@@ -147,6 +147,42 @@ def test_a_movement_hidden_under_a_long_library_piece_is_learned(seed, k, monkey
     assert run() == (False, False)
 
 
+def test_a_window_extent_is_at_most_the_pieces(drawing_library, held_out_instances):
+    """Per-sample misfits with the noise at the extent within a window are never below
+    those at the piece's extent, and equal them once the window spans the piece from
+    every sample."""
+    seq = _table2_sequence(held_out_instances, 1)
+    matcher, nodes, params = _matcher_and_nodes(seq, drawing_library)
+    for p in global_search(matcher, nodes, params, allow_new=False):
+        whole = sample_misfits(matcher, p)
+        span = (p.end - p.start + 1) * DT
+        assert np.all(sample_misfits(matcher, p, window=0.5 * span) >= whole * (1 - 1e-12))
+        np.testing.assert_allclose(sample_misfits(matcher, p, window=2.0 * span), whole)
+
+
+def test_a_long_piece_is_judged_at_the_extent_of_one_movement(monkeypatch):
+    """Co-articulated Table 2 seed 35 (no constant was chosen on it), sequence 12,
+    squiggle-hi missing: a library piece stretched over it fits it within the noise at
+    the whole piece's extent, not within the noise at the extent one demonstrated
+    movement spans, and only the latter learns it and gets the sequence right."""
+    from benchmarks.metrics import score_sequence
+    from benchmarks.table2 import build_sequences
+    from engine.primitives.training import train_primitive
+
+    demos, dt = drawing.library_demonstrations(35)
+    lib = [train_primitive(v, dt, name=n) for n, v in demos.items() if n != "squiggle-hi"]
+    seq = build_sequences(20, 35, "coarticulated")[12]
+
+    def right() -> bool:
+        r = segment(seq.positions, DT, lib, SegmentOptions(learn=True))
+        score = score_sequence(r.segments, seq.boundaries, seq.labels, DT, missing="squiggle-hi")
+        return score.sequence_correct
+
+    assert right()
+    monkeypatch.setattr(explained, "EXTENT_WINDOW", None)
+    assert not right()
+
+
 def test_library_movements_teach_nothing(drawing_library, held_out_instances):
     """Table 2 seed 0, co-articulated sequence 10, complete library, learning on.
 
