@@ -127,8 +127,9 @@ def explained_samples(
     Sample ``i`` belongs to the piece with ``start <= i < end`` (the last sample to the
     last piece). A piece whose misfit is not below ``misfit`` explains none of its
     samples; one whose misfit is explains all of them unless it is long for its
-    primitive (:func:`is_long`), and then those where :func:`sample_misfits`, averaged
-    over :data:`LOCAL_WINDOW` seconds, is below it.
+    primitive (:func:`is_long`), and then those where :func:`sample_misfits` (with the
+    noise at the extent of one movement, :data:`EXTENT_WINDOW`), averaged over
+    :data:`LOCAL_WINDOW` seconds, is below it.
     """
     out = np.zeros(n, dtype=bool)
     for p in library_only:
