@@ -43,6 +43,7 @@ from engine.segmentation.search import (
     greedy_step,
     refine_cuts,
 )
+from engine.segmentation.stretched import stretched_novelty
 from engine.segmentation.window import (
     MIN_SMOOTHING,
     Window,
@@ -343,9 +344,11 @@ def _global(
             matcher, nodes, params, allow_new=options.learn, explained=explained, cut_cost=costs
         )
         new = [p for p in pieces if p.primitive == NEW]
-        if not new:
+        first = new[0] if new else None
+        if first is None and explained is not None:
+            first = stretched_novelty(matcher, nodes, pieces, explained, params)
+        if first is None:
             return pieces, costs, None
-        first = new[0]
         if (first.start, first.end) in proposed:
             break  # what was learned from it did not take it: it stays unexplained
         found = partial(first)

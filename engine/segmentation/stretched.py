@@ -1,0 +1,101 @@
+"""A new movement hidden under a library piece stretched over it, proposed as new.
+
+A library piece long for its primitive (:func:`engine.segmentation.explained.is_long`)
+whose samples the verification mask mostly leaves unexplained is likely two movements:
+one the library knows, fitted well by itself over part of the piece, and one it lacks.
+The search may still keep the stretched piece (one piece saves a penalty and a cut
+against a new piece valued at the novelty threshold). :func:`stretched_novelty` splits
+such a piece at the candidate node where one side is explained well by a library
+primitive at an ordinary duration, and proposes the other side as a new piece. The
+pipeline learns it like any other; a learned primitive that then explains nothing is
+dropped from the result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.matching.matcher import LibraryMatcher
+from engine.segmentation.explained import is_long
+from engine.segmentation.search import NEW, Piece, SearchParams, best_piece
+
+#: A stretched piece is proposed only where the mask explains less than this share of
+#: its samples; ``None`` turns the proposal off.
+STRETCHED_SHARE: float | None = 0.25
+#: The side kept by the library must fit with a calibrated misfit below this.
+KEPT_MISFIT = 0.5
+
+
+def stretched_novelty(
+    matcher: LibraryMatcher,
+    nodes: NDArray[np.int64],
+    pieces: Sequence[Piece],
+    explained: NDArray[np.bool_],
+    params: SearchParams,
+) -> Piece | None:
+    """The first new piece to propose inside a stretched library piece, or ``None``.
+
+    Parameters
+    ----------
+    pieces : sequence of Piece
+        The search's pieces (library pieces only are examined).
+    explained : ndarray of bool, shape (n_samples,)
+        The verification mask (:func:`engine.segmentation.explained.explained_samples`).
+
+    Returns
+    -------
+    Piece or None
+        A piece with ``primitive == NEW`` spanning the side of the best split that the
+        library does not keep.
+    """
+    if STRETCHED_SHARE is None:
+        return None
+    for p in pieces:
+        if p.primitive == NEW or not is_long(matcher.primitives[p.primitive], p):
+            continue
+        if np.mean(explained[p.start : p.end]) >= STRETCHED_SHARE:
+            continue
+        split = _best_split(matcher, nodes, p, params)
+        if split is not None:
+            return split
+    return None
+
+
+def _best_split(
+    matcher: LibraryMatcher, nodes: NDArray[np.int64], piece: Piece, params: SearchParams
+) -> Piece | None:
+    """The unexplained side of ``piece``'s best split, or ``None`` if no side fits."""
+    inner = nodes[
+        (nodes - piece.start >= params.min_len - 1) & (piece.end - nodes >= params.min_len - 1)
+    ]
+    if inner.shape[0] == 0:
+        return None
+    best_value, best_new = -np.inf, None
+    heads = matcher.match(int(piece.start), inner)
+    for j, c in enumerate(inner):
+        kept_head = best_piece(heads, j)
+        tails = matcher.match(int(c), np.array([int(piece.end)]))
+        kept_tail = best_piece(tails, 0)
+        for kept, new in (
+            (kept_head, (int(c), int(piece.end))),
+            (kept_tail, (int(piece.start), int(c))),
+        ):
+            if not _fits(matcher, kept):
+                continue
+            value = (kept.end - kept.start) * params.dt * kept.score
+            if value > best_value:
+                best_value, best_new = value, new
+    if best_new is None:
+        return None
+    n_dof = matcher.y.shape[1]
+    return Piece(best_new[0], best_new[1], NEW, 0.0, 0.0, np.zeros((n_dof, 3)))
+
+
+def _fits(matcher: LibraryMatcher, piece: Piece) -> bool:
+    """Whether a library primitive explains ``piece`` well at an ordinary duration."""
+    return bool(piece.misfit < KEPT_MISFIT) and not is_long(
+        matcher.primitives[piece.primitive], piece
+    )

@@ -1,0 +1,66 @@
+"""A new movement hidden under a stretched library piece (:mod:`engine.segmentation.stretched`)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmarks.metrics import assign_segments, score_sequence
+from benchmarks.table2 import build_sequences
+from engine.matching.matcher import LibraryMatcher
+from engine.matching.scoring import length_scale
+from engine.primitives.training import train_primitive
+from engine.segmentation import stretched
+from engine.segmentation.pipeline import segment
+from engine.segmentation.result import SegmentOptions
+from engine.segmentation.search import NEW, Piece, SearchParams
+from fixtures import drawing
+
+DT = drawing.DT
+
+
+def _run(seed: int, k: int, missing: str) -> tuple[bool, int]:
+    demos, dt = drawing.library_demonstrations(seed)
+    lib = [train_primitive(v, dt, name=n) for n, v in demos.items() if n != missing]
+    seq = build_sequences(20, seed, "coarticulated")[k]
+    r = segment(seq.positions, DT, lib, SegmentOptions(learn=True))
+    score = score_sequence(r.segments, seq.boundaries, seq.labels, DT, missing=missing)
+    owners = assign_segments(r.segments, seq.boundaries)
+    found = sum(s.learned for s, lab in zip(owners, seq.labels, strict=True) if lab == missing)
+    return score.sequence_correct, found
+
+
+@pytest.mark.parametrize(
+    ("seed", "k", "missing"), [(22, 11, "semicircle-lt"), (26, 11, "squiggle-hi")]
+)
+def test_a_movement_under_a_stretched_piece_is_learned(seed, k, missing, monkeypatch):
+    """Co-articulated Table 2 sequences of seeds no constant was chosen on: without the
+    proposal the search keeps a library piece stretched over the missing movement and
+    learns nothing; with it the movement is learned wherever it occurs and the sequence
+    comes out right."""
+    right, found = _run(seed, k, missing)
+    assert right and found >= 1
+    monkeypatch.setattr(stretched, "STRETCHED_SHARE", None)
+    assert _run(seed, k, missing) == (False, 0)
+
+
+def test_nothing_is_proposed_without_a_long_unexplained_piece(drawing_library):
+    """Pieces of ordinary length, or long ones the mask explains, propose nothing."""
+    seq = build_sequences(1, 0, "coarticulated")[0]
+    y = seq.positions
+    matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
+    matcher.extend(drawing_library)
+    prim = drawing_library[0]
+    median = float(np.median(prim.demonstrations.durations))
+    n = y.shape[0]
+    nodes = np.arange(0, n, 20, dtype=np.int64)
+    params = SearchParams(min_len=31, max_len=301, dt=DT)
+    theta = np.zeros((prim.n_dof, 3))
+    ordinary = Piece(0, 100, 0, 1.0, 1.0 / median, theta, misfit=0.5)
+    long_ = Piece(0, 300, 0, 1.0, 1.0 / (3.0 * median), theta, misfit=0.5)
+    new = Piece(100, 300, NEW, 0.0, 0.0, theta)
+    unexplained = np.zeros(n, dtype=bool)
+    explained = np.ones(n, dtype=bool)
+    propose = stretched.stretched_novelty
+    assert propose(matcher, nodes, [ordinary, new], unexplained, params) is None
+    assert propose(matcher, nodes, [long_], explained, params) is None
