@@ -7,7 +7,8 @@ The search may still keep the stretched piece (one piece saves a penalty and a c
 against a new piece valued at the novelty threshold). :func:`stretched_novelty` splits
 such a piece at the candidate node where one side is explained well by a library
 primitive at an ordinary duration, and proposes the other side as a new piece. The
-pipeline learns it like any other; a learned primitive that then explains nothing is
+pipeline learns it like any other (unless the recording's end cuts it off, see
+:mod:`engine.segmentation.cut_off`); a learned primitive that then explains nothing is
 dropped from the result.
 """
 
