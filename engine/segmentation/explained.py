@@ -18,9 +18,9 @@ primitive's calibration, as the misfit is). The noise a primitive learned is rel
 to the extent of one of its movements, and a piece over two movements spans more than
 one does: the noise at each sample is taken at the extent of the recording within one
 median demonstrated duration around it (:data:`EXTENT_WINDOW`), not at the whole
-piece's. Pieces of ordinary
-length keep their mean's verdict: real demonstrations are fitted unevenly along a
-movement, and a local criterion on every piece let spurious new pieces in there.
+piece's. Pieces of ordinary length keep their mean's verdict: real demonstrations are
+fitted unevenly along a movement, and a local criterion on every piece let spurious new
+pieces in there.
 """
 
 from __future__ import annotations
@@ -105,10 +105,14 @@ def is_long(primitive: Primitive, piece: Piece) -> bool:
     without a record of their demonstrations (documents exported before it) are never
     long.
     """
-    demos = primitive.demonstrations
-    if primitive.rhythmic or demos is None or not piece.tau > 0:
+    if primitive.rhythmic or primitive.demonstrations is None or not piece.tau > 0:
         return False
-    return 1.0 / piece.tau > LONG_RATIO * float(np.median(demos.durations))
+    return 1.0 / piece.tau > LONG_RATIO * _median_duration(primitive)
+
+
+def _median_duration(primitive: Primitive) -> float:
+    """Median duration of ``primitive``'s demonstrations, in seconds."""
+    return float(np.median(primitive.demonstrations.durations))
 
 
 def _extent_window(primitive: Primitive) -> float | None:
@@ -116,7 +120,7 @@ def _extent_window(primitive: Primitive) -> float | None:
     :data:`EXTENT_WINDOW`), or ``None`` for the piece's own extent."""
     if EXTENT_WINDOW is None or primitive.origin == "learned":
         return None
-    return EXTENT_WINDOW * float(np.median(primitive.demonstrations.durations))
+    return EXTENT_WINDOW * _median_duration(primitive)
 
 
 def explained_samples(
@@ -135,10 +139,11 @@ def explained_samples(
     for p in library_only:
         if not p.misfit < misfit:
             continue
-        if LOCAL_WINDOW is None or not is_long(matcher.primitives[p.primitive], p):
+        primitive = matcher.primitives[p.primitive]
+        if LOCAL_WINDOW is None or not is_long(primitive, p):
             out[p.start : p.end] = True
             continue
-        chi = sample_misfits(matcher, p, window=_extent_window(matcher.primitives[p.primitive]))
+        chi = sample_misfits(matcher, p, window=_extent_window(primitive))
         width = min(max(1, int(round(LOCAL_WINDOW / matcher.dt))), chi.shape[0])
         local = uniform_filter1d(chi, size=width, mode="nearest")
         out[p.start : p.end] = local[:-1] < misfit

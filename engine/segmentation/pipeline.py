@@ -347,8 +347,6 @@ def _global(
         first = new[0] if new else None
         if first is None and explained is not None:
             first = stretched_novelty(matcher, nodes, pieces, explained, params)
-            if first is not None and cut_off(matcher.velocity, first):
-                first = None  # a fragment the recording's end cuts off stays in its piece
         if first is None:
             return pieces, costs, None
         if (first.start, first.end) in proposed:

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.matching.matcher import LibraryMatcher
+from engine.segmentation.cut_off import cut_off
 from engine.segmentation.explained import is_long
 from engine.segmentation.search import NEW, Piece, SearchParams, best_piece
 
@@ -50,7 +51,8 @@ def stretched_novelty(
     -------
     Piece or None
         A piece with ``primitive == NEW`` spanning the side of the best split that the
-        library does not keep.
+        library does not keep; ``None`` also where that side is cut off by the
+        recording's end (:func:`engine.segmentation.cut_off.cut_off`).
     """
     if STRETCHED_SHARE is None:
         return None
@@ -61,7 +63,8 @@ def stretched_novelty(
             continue
         split = _best_split(matcher, nodes, p, params)
         if split is not None:
-            return split
+            # a side the recording's end cuts off stays in its piece: nothing to learn
+            return None if cut_off(matcher.velocity, split) else split
     return None
 
 
@@ -76,10 +79,9 @@ def _best_split(
         return None
     best_value, best_new = -np.inf, None
     heads = matcher.match(int(piece.start), inner)
-    for j, c in enumerate(inner):
-        kept_head = best_piece(heads, j)
-        tails = matcher.match(int(c), np.array([int(piece.end)]))
-        kept_tail = best_piece(tails, 0)
+    tails = matcher.match_many([(int(c), np.array([int(piece.end)])) for c in inner])
+    for j, (c, tail) in enumerate(zip(inner, tails, strict=True)):
+        kept_head, kept_tail = best_piece(heads, j), best_piece(tail, 0)
         for kept, new in (
             (kept_head, (int(c), int(piece.end))),
             (kept_tail, (int(piece.start), int(c))),
