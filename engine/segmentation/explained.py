@@ -139,11 +139,10 @@ def explained_samples(
     for p in library_only:
         if not p.misfit < misfit:
             continue
-        primitive = matcher.primitives[p.primitive]
-        if LOCAL_WINDOW is None or not is_long(primitive, p):
+        if LOCAL_WINDOW is None or not is_long(matcher.primitives[p.primitive], p):
             out[p.start : p.end] = True
             continue
-        chi = sample_misfits(matcher, p, window=_extent_window(primitive))
+        chi = sample_misfits(matcher, p, window=_extent_window(matcher.primitives[p.primitive]))
         width = min(max(1, int(round(LOCAL_WINDOW / matcher.dt))), chi.shape[0])
         local = uniform_filter1d(chi, size=width, mode="nearest")
         out[p.start : p.end] = local[:-1] < misfit
