@@ -54,6 +54,14 @@ DIP_RATIO = 0.2
 #: on seeds 0-9, checked on 10-19 and on the real demonstrations, see docs/decisions.md
 #: (cut_prior.py, cuts to a stop); ``None`` turns it off.
 STOP_RADIUS: float | None = 0.3
+#: Inside a fitted movement (see :func:`snap_to_dips`), a stop takes the cut only if the
+#: recording stays at it for at least this many seconds: a pause. A reversal on a
+#: movement's path (a squiggle's turn) touches a stop for a sample or two and is no
+#: boundary; 0 accepts any stop. Chosen on seeds 0-9, see docs/decisions.md
+#: (cut_prior.py, momentary stops).
+STOP_LENGTH = 0.03
+#: The middle of a fitted movement: its phase between this and one minus this.
+INTERIOR_EDGE = 0.25
 #: A primitive whose demonstrations start at a median speed below this share of their
 #: peak starts at rest: cuts before it stay (:func:`follow_starts`).
 START_SPEED_MIN = 0.2
@@ -117,6 +125,7 @@ def snap_to_dips(
     *,
     radius: float | None = None,
     dip: float | None = None,
+    interior: NDArray[np.bool_] | None = None,
 ) -> list[int]:
     """Move each inner cut to a stop near its node, or else to a speed dip nearer by.
 
@@ -127,7 +136,9 @@ def snap_to_dips(
     speed there is a dip (:func:`speed_ratio` below ``dip``). Where it is not, movements
     blend without slowing and the cut stays. Before that, if the slowest sample within
     :data:`STOP_RADIUS` seconds is a full stop (:func:`is_stop`), the cut goes there:
-    movements that pause between each other are cut at the pause.
+    movements that pause between each other are cut at the pause. Where ``interior``
+    marks the sample as the middle of a fitted movement, the stop must last at least
+    :data:`STOP_LENGTH` seconds: there a momentary stop is the movement's own reversal.
 
     Parameters
     ----------
@@ -136,6 +147,9 @@ def snap_to_dips(
     nodes : list of int, length n_pieces + 1
         The search's nodes the cuts belong to.
     velocity : ndarray, shape (n_samples, n_dof)
+    interior : ndarray of bool, shape (n_samples,), optional
+        Samples in the middle of a fitted movement (:func:`movement_interior`); default:
+        none.
 
     Returns
     -------
@@ -145,9 +159,13 @@ def snap_to_dips(
     dip = DIP_RATIO if dip is None else dip
     out = list(cuts)
     speed, top = speed_and_peak(velocity, dt, WINDOW)
-    reaches = [(int(round(radius / dt)), lambda ratio: ratio < dip)]
+    ratio = ratio_at(speed, top, np.arange(speed.shape[0]))
+    paused = is_stop(ratio)
+    if interior is not None:
+        paused &= ~interior | _lasting(paused, int(round(STOP_LENGTH / dt)))
+    reaches = [(int(round(radius / dt)), lambda m: ratio[m] < dip)]
     if STOP_RADIUS is not None:
-        reaches.insert(0, (int(round(STOP_RADIUS / dt)), is_stop))
+        reaches.insert(0, (int(round(STOP_RADIUS / dt)), lambda m: paused[m]))
     for i in range(1, len(out) - 1):
         for r, accept in reaches:
             lo = max(out[i - 1] + 1, int(nodes[i]) - r)
@@ -155,9 +173,37 @@ def snap_to_dips(
             if hi < lo:
                 continue
             m = lo + int(np.argmin(speed[lo : hi + 1]))
-            if accept(ratio_at(speed, top, np.array([m]))[0]):
+            if accept(m):
                 out[i] = m
                 break
+    return out
+
+
+def movement_interior(
+    spans: Sequence[tuple[int, int, float, float]], n: int, dt: float
+) -> NDArray[np.bool_]:
+    """Samples in the middle of a fitted movement, shape (n,).
+
+    ``spans`` are ``(start, end, phase0, tau)`` of the fitted pieces: a sample ``i`` of
+    one is in its middle when its phase ``phase0 + tau * (i - start) * dt`` lies between
+    :data:`INTERIOR_EDGE` and ``1 - INTERIOR_EDGE``. Pieces with ``tau <= 0`` mark none.
+    """
+    out = np.zeros(n, dtype=bool)
+    for start, end, phase0, tau in spans:
+        if not tau > 0:
+            continue
+        i = np.arange(int(start), int(end) + 1)
+        phase = phase0 + tau * (i - start) * dt
+        out[i] = (phase > INTERIOR_EDGE) & (phase < 1.0 - INTERIOR_EDGE)
+    return out
+
+
+def _lasting(stop: NDArray[np.bool_], length: int) -> NDArray[np.bool_]:
+    """Whether each sample lies in a run of at least ``length`` consecutive stops."""
+    out = np.zeros_like(stop)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], stop.astype(np.int8), [0]])))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        out[a:b] = b - a >= length
     return out
 
 

@@ -17,7 +17,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.primitives.primitive import Primitive
-from engine.segmentation.cut_prior import follow_starts, snap_to_dips, stopped_at
+from engine.segmentation.cut_prior import (
+    follow_starts,
+    movement_interior,
+    snap_to_dips,
+    stopped_at,
+)
 from engine.segmentation.search import Piece
 
 FloatArray = NDArray[np.float64]
@@ -58,7 +63,13 @@ def reported_cuts(
     if overlaps:
         inner = np.array(nodes[1:-1], dtype=np.int64)
         cuts = overlap_cuts(pieces, dt, stopped=stopped_at(velocity, inner, dt))
-        cuts = snap_to_dips(cuts, nodes, velocity, dt)
+        spans = [
+            (p.start, p.end, p.phase0, p.tau)
+            for p in pieces
+            if p.primitive >= 0 and not primitives[p.primitive].rhythmic
+        ]
+        interior = movement_interior(spans, velocity.shape[0], dt)
+        cuts = snap_to_dips(cuts, nodes, velocity, dt, interior=interior)
     starts = [_start_speed(primitives[p.primitive]) if p.primitive >= 0 else None for p in pieces]
     same = [i > 0 and p.primitive == pieces[i - 1].primitive for i, p in enumerate(pieces)]
     return follow_starts(cuts, starts, same, velocity, dt)

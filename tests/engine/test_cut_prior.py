@@ -10,6 +10,7 @@ from engine.segmentation import cut_prior
 from engine.segmentation.cut_prior import (
     PAUSE_RATIO,
     cut_costs,
+    movement_interior,
     pause_weight,
     snap_to_dips,
     speed_ratio,
@@ -154,6 +155,44 @@ def test_without_the_stop_radius_a_stop_beyond_the_dip_radius_is_not_reached(mon
     v = _velocity(y)
     out = snap_to_dips([0, 125, y.shape[0] - 1], [0, 125, y.shape[0] - 1], v, DT, radius=0.15)
     assert abs(out[1] - 100) > 5
+
+
+def _there_and_back() -> np.ndarray:
+    """One 2 s movement out and back along a line: it turns sharply at sample 100, where
+    its speed touches 0 for an instant."""
+    t = np.arange(0.0, 2.0 + DT / 2, DT)
+    x = 1.0 - np.abs(1.0 - t) ** 1.5
+    return np.column_stack([x, 0.5 * x])
+
+
+def test_a_momentary_stop_inside_a_fitted_movement_does_not_take_the_cut():
+    """The turn of a there-and-back movement is a stop for a sample: where a fitted
+    movement has its middle there, it is the movement's own reversal and the cut stays."""
+    y = _there_and_back()
+    v = _velocity(y)
+    nodes = [0, 120, y.shape[0] - 1]
+    assert abs(snap_to_dips(list(nodes), nodes, v, DT)[1] - 100) <= 1  # no fit: it moves
+    interior = movement_interior([(0, y.shape[0] - 1, 0.0, 0.5)], y.shape[0], DT)
+    assert snap_to_dips(list(nodes), nodes, v, DT, interior=interior)[1] == 120
+
+
+def test_a_pause_inside_a_fitted_movement_still_takes_the_cut():
+    """Two reaches with 0.1 s of rest between them: even where a fit calls the rest the
+    middle of one movement, a pause that lasts is a boundary."""
+    y = _reaches(2, 0.1)
+    v = _velocity(y)
+    nodes = [0, 130, y.shape[0] - 1]
+    interior = np.ones(y.shape[0], dtype=bool)
+    out = snap_to_dips(list(nodes), nodes, v, DT, interior=interior)
+    assert 100 <= out[1] <= 111
+
+
+def test_interior_is_the_middle_half_of_each_fitted_movement():
+    """A 1 s movement fitted from its start over samples 0-100: phase 0.25-0.75 is its
+    middle (samples 26-74); a piece without a duration marks nothing."""
+    inside = movement_interior([(0, 100, 0.0, 1.0), (101, 150, 0.0, 0.0)], 151, DT)
+    assert cut_prior.INTERIOR_EDGE == 0.25
+    assert np.flatnonzero(inside).tolist() == list(range(26, 75))
 
 
 def test_cut_stays_out_of_reach_of_a_far_dip():
