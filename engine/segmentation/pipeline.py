@@ -322,11 +322,12 @@ def _global(
     library's matches of a last piece the recording cuts off (labelled by its partial
     fit, not learned; ``None`` if there is none)."""
     split_at_stops = repeats.SPLIT_AT_STOPS and stops_end_movements(matcher.primitives)
+    sources: dict[int, tuple[int, int]] = {}  # learned primitive: the piece it came from
     if not matcher.primitives:
         # Nothing to compare a new piece with yet: the first primitive is the first
         # piece, cut where the model evidence is largest (Step 3 of the paper).
         end = _evidence_end(matcher, nodes, 0, params, options)
-        learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))
+        sources[learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))] = (0, end)
     mean_duration = float(np.mean([p.duration for p in matcher.primitives]))
     costs = cut_costs(matcher.velocity, nodes, params.dt, mean_duration)
     learned = 0
@@ -341,7 +342,13 @@ def _global(
                 VERIFY_MISFIT,
             )
         pieces = global_search(
-            matcher, nodes, params, allow_new=options.learn, explained=explained, cut_cost=costs
+            matcher,
+            nodes,
+            params,
+            allow_new=options.learn,
+            explained=explained,
+            cut_cost=costs,
+            sources=sources,
         )
         new = [p for p in pieces if p.primitive == NEW]
         first = new[0] if new else None
@@ -360,7 +367,7 @@ def _global(
         if split_at_stops:
             first = novel_part(matcher, nodes, first, params)
         learned += 1
-        learn(first)
+        sources[learn(first)] = (int(first.start), int(first.end))
         if progress:
             progress(0.5)
     return global_search(matcher, nodes, params, allow_new=False, cut_cost=costs), costs, None

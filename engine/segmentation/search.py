@@ -34,6 +34,7 @@ piece's fit ``-misfit / 2`` is below the threshold, it is new (Step 3).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,6 +55,9 @@ THRESHOLD = -0.8
 NEW_PENALTY = 0.9
 #: Extra cost of a new piece that follows another new piece, in score-seconds.
 NEW_AFTER_NEW = 3.0
+#: Extra cost of a new piece beside the very piece a primitive was learned from in this
+#: run (``sources`` of :func:`global_search`), in score-seconds; ``None``: none.
+NEW_BESIDE_SOURCE: float | None = 3.0
 BASELINE = 0.5
 #: A new piece's noise model uses an extent of at least this many length scales of the
 #: recording (``LibraryMatcher.scale``): the noise a primitive learned is relative to
@@ -128,6 +132,7 @@ def global_search(
     allow_new: bool,
     explained: NDArray[np.bool_] | None = None,
     cut_cost: FloatArray | None = None,
+    sources: Mapping[int, tuple[int, int]] | None = None,
 ) -> list[Piece]:
     """Best partition of the recording by dynamic programming over ``nodes``.
 
@@ -141,6 +146,12 @@ def global_search(
     with more than :data:`EXPLAINED_SHARE` of its samples ``start .. end - 1`` marked may
     not be new. ``cut_cost`` (one per node, score-seconds) is charged to every piece
     that ends at that node (:mod:`engine.segmentation.cut_prior`).
+
+    ``sources`` maps a primitive learned in this run to the ``(start, end)`` of the piece
+    it was learned from. A new piece next to a piece of that primitive over exactly that
+    span pays :data:`NEW_BESIDE_SOURCE` more, for the reason a new piece after a new one
+    does: once one half of a new movement is learned, the other half next to it would
+    otherwise come back as new on its own.
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
@@ -155,6 +166,13 @@ def global_search(
     matches = dict(zip(todo, found, strict=True))
     ends_cost = np.zeros(k) if cut_cost is None else np.asarray(cut_cost, dtype=float)
     # unexplained samples before each sample
+    # whether the best library piece ending at each node is the source of a learned
+    # primitive (a new piece beside one pays NEW_BESIDE_SOURCE)
+    source_end = np.zeros(k, dtype=bool)
+    source_at: dict[int, list[tuple[int, int]]] = {}
+    if NEW_BESIDE_SOURCE is not None and allow_new and sources:
+        for prim, (a, b) in sources.items():
+            source_at.setdefault(int(a), []).append((int(prim), int(b)))
     loose = None
     if explained is not None:
         loose = np.concatenate([[0], np.cumsum(~np.asarray(explained, dtype=bool))])
@@ -168,14 +186,17 @@ def global_search(
         m, sc = pm.best()
         dur = (nodes[js] - nodes[i]) * params.dt
         lib_val = dur * sc - params.penalty - ends_cost[js]
-        from_state = int(np.argmax(best[i]))
         # each end is reached once from this node, so the updates are independent
-        lib_total = best[i, from_state] + lib_val
+        source = np.zeros(js.shape[0], dtype=bool)
+        for prim, b in source_at.get(int(nodes[i]), ()):
+            source |= (m == prim) & (nodes[js] == b)
+        after = best[i, 1] - np.where(source, NEW_BESIDE_SOURCE or 0.0, 0.0)
+        from_state = (after > best[i, 0]).astype(np.int64)
+        lib_total = np.maximum(best[i, 0], after) + lib_val
         up = np.nonzero(lib_total > best[js, 0])[0]
         best[js[up], 0] = lib_total[up]
-        back[js[up], 0] = np.column_stack(
-            [np.full(up.shape[0], i), np.full(up.shape[0], from_state), up]
-        )
+        back[js[up], 0] = np.column_stack([np.full(up.shape[0], i), from_state[up], up])
+        source_end[js[up]] = source[up]
         if allow_new:
             a = int(nodes[i])
             ext = piece_extent(matcher.y[a : int(nodes[js[-1]]) + 1])[nodes[js] - a]
@@ -202,8 +223,9 @@ def global_search(
                 n_explained = n_all - (loose[nodes[js]] - loose[a])
                 new_val[n_explained > EXPLAINED_SHARE * n_all] = -np.inf
             after_new = best[i, 1] - params.new_after_new
-            new_from = 0 if best[i, 0] >= after_new else 1
-            new_total = max(best[i, 0], after_new) + new_val
+            after_lib = best[i, 0] - ((NEW_BESIDE_SOURCE or 0.0) if source_end[i] else 0.0)
+            new_from = 0 if after_lib >= after_new else 1
+            new_total = max(after_lib, after_new) + new_val
             up = np.nonzero(new_total > best[js, 1])[0]
             best[js[up], 1] = new_total[up]
             back[js[up], 1] = np.column_stack(

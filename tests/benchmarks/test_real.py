@@ -13,12 +13,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import engine
 from benchmarks import real
 from benchmarks.metrics import score_sequence
 from benchmarks.real_data import (
+    ENGINE_DT_S,
     Recording,
     data_dir,
     labelled_recording,
+    load_task,
     missing_reason,
     resample,
 )
@@ -32,6 +35,7 @@ from benchmarks.real_metrics import (
     score_recording,
 )
 from engine import Segment
+from engine.segmentation import search
 
 
 def _spans(*items: tuple[float, float, str]) -> list[Span]:
@@ -261,3 +265,26 @@ def test_carrot_with_learning_off_keeps_its_labels_and_cuts(tmp_path: Path) -> N
     assert (row["phases"], row["cuts"]) == (36, 24)
     assert row["labels_correct"] >= CARROT_LABELS_MIN
     assert row["cuts_correct"] >= CARROT_CUTS_MIN
+
+
+def _carrot_at_default(name: str) -> list[str]:
+    """Labels of the merged spans of carrot recording ``name``, segmented with the
+    complete library of its fold (trained on the other sessions) and learning on."""
+    task = load_task("carrot", data_dir())
+    recs = [resample(r, ENGINE_DT_S) for r in task.recordings]
+    idx = [r.name for r in recs].index(name)
+    fold = next(f for f, ids in enumerate(task.folds) if idx in ids)
+    library = real.train_library(real.training_pieces(task, recs, fold), ENGINE_DT_S)
+    result = engine.segment(recs[idx].positions, recs[idx].dt, library, engine.SegmentOptions())
+    return [s.label for s in merge_spans(real.spans_of(result.segments, recs[idx].dt))]
+
+
+@pytest.mark.skipif(_CARROT is not None, reason=f"real demonstrations absent: {_CARROT}")
+def test_a_retract_beside_the_rest_learned_after_it_is_not_learned_too(monkeypatch) -> None:
+    """carrot-02 ends with a retract the library fits loosely and a rest it lacks. Once
+    the rest is learned, the retract beside it would come back as new (the other half
+    of one new movement) unless a new piece beside a learned primitive's own piece pays
+    as a new piece after a new one does."""
+    assert _carrot_at_default("carrot-02")[-1] == "retract"
+    monkeypatch.setattr(search, "NEW_BESIDE_SOURCE", None)
+    assert _carrot_at_default("carrot-02")[-1].startswith("new")
