@@ -70,7 +70,7 @@ def finish_movements(
     radius = int(round(HANDOVER_RADIUS / params.dt))
     for i in range(len(out) - 1):
         prev, nxt = out[i], out[i + 1]
-        if not (_movement(matcher, prev) and _movement(matcher, nxt)):
+        if not (is_movement(matcher, prev) and is_movement(matcher, nxt)):
             continue
         node = int(prev.end)
         near = nodes[
@@ -95,17 +95,17 @@ def finish_movements(
     return out
 
 
-def _movement(matcher: LibraryMatcher, piece: Piece) -> bool:
+def is_movement(matcher: LibraryMatcher, piece: Piece) -> bool:
     """Whether ``piece`` is explained by a discrete primitive."""
     return piece.primitive >= 0 and not matcher.primitives[piece.primitive].rhythmic
 
 
-def _end_cost(matcher: LibraryMatcher, piece: Piece) -> float:
+def end_cost(matcher: LibraryMatcher, piece: Piece) -> float:
     """What ending ``piece``'s movement early costs per unit of phase (none if learned)."""
     return 0.0 if matcher.primitives[piece.primitive].origin == "learned" else float(END_COST)
 
 
-def _left(phase0: FloatArray, tau: FloatArray, samples: FloatArray, dt: float) -> FloatArray:
+def phase_left(phase0: FloatArray, tau: FloatArray, samples: FloatArray, dt: float) -> FloatArray:
     """Phase left of a fitted movement after ``samples`` samples (0 once it is finished)."""
     return np.maximum(0.0, 1.0 - phase0 - tau * samples * dt)
 
@@ -116,15 +116,15 @@ def _values(
     """Score-seconds of the two pieces cut at each of ``near``, ending early priced."""
     first = matcher.match(int(prev.start), near)
     p = prev.primitive
-    head = (near - prev.start) * dt * first.score[p] - _end_cost(matcher, prev) * _left(
+    head = (near - prev.start) * dt * first.score[p] - end_cost(matcher, prev) * phase_left(
         first.phase0[p], first.tau[p], near - prev.start, dt
     )
     seconds = matcher.match_many([(int(m), np.array([int(nxt.end)])) for m in near])
-    q, q_cost = nxt.primitive, _end_cost(matcher, nxt)
+    q, q_cost = nxt.primitive, end_cost(matcher, nxt)
     tail = np.array(
         [
             (nxt.end - m) * dt * pm.score[q, 0]
-            - q_cost * float(_left(pm.phase0[q, 0], pm.tau[q, 0], nxt.end - m, dt))
+            - q_cost * float(phase_left(pm.phase0[q, 0], pm.tau[q, 0], nxt.end - m, dt))
             for m, pm in zip(near, seconds, strict=True)
         ]
     )

@@ -199,19 +199,7 @@ def global_search(
         source_end[js[up]] = source[up]
         if allow_new:
             a = int(nodes[i])
-            ext = piece_extent(matcher.y[a : int(nodes[js[-1]]) + 1])[nodes[js] - a]
-            # the noise a learned primitive gets (the library's median), misfit at the
-            # threshold: where no primitive may explain the piece at all
-            eff = np.maximum(ext, NEW_MIN_EXTENT * matcher.scale) / matcher.scale
-            noise = params.new_noise if params.new_noise is not None else DEFAULT_NEW_NOISE
-            median = -0.5 * np.mean(np.log(2 * np.pi * np.asarray(noise))) - np.log(eff)
-            # else: the same noise level as the best primitive, its calibrated misfit at
-            # the threshold (the level leaves out what the priors cost the primitive)
-            level = pm.level[m, np.arange(js.shape[0])] + params.threshold * (
-                matcher.calibration[m] - 1.0
-            )
-            level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
-            level = np.where(np.isfinite(level), level, median)
+            level = new_level(matcher, pm, a, nodes[js], params)
             new_val = (
                 dur * (level + params.threshold)
                 - params.new_penalty
@@ -251,6 +239,38 @@ def global_search(
         j, state = i, prev_state
     pieces.reverse()
     return pieces
+
+
+def new_level(
+    matcher: LibraryMatcher,
+    pm: PieceMatches,
+    start: int,
+    ends: NDArray[np.int64],
+    params: SearchParams,
+) -> FloatArray:
+    """The noise level a new piece from ``start`` to each of ``ends`` is valued at.
+
+    A piece's score is its level less half its misfit (less its priors); a new piece
+    scores ``level + params.threshold`` per second. The level is that of the primitive
+    that fits the piece best, with its calibrated misfit at the threshold (the level
+    leaves out what the priors cost the primitive); where no primitive may explain the
+    piece at all, the level of the noise a learned primitive gets (the library's
+    median). ``pm`` are the matches from ``start`` to ``ends``.
+
+    Returns
+    -------
+    ndarray, shape (len(ends),)
+    """
+    ext = piece_extent(matcher.y[start : int(ends[-1]) + 1])[ends - start]
+    eff = np.maximum(ext, NEW_MIN_EXTENT * matcher.scale) / matcher.scale
+    noise = params.new_noise if params.new_noise is not None else DEFAULT_NEW_NOISE
+    median = -0.5 * np.mean(np.log(2 * np.pi * np.asarray(noise))) - np.log(eff)
+    m, _ = pm.best()
+    level = pm.level[m, np.arange(ends.shape[0])] + params.threshold * (
+        matcher.calibration[m] - 1.0
+    )
+    level -= np.maximum(0.0, np.log(NEW_MIN_EXTENT * matcher.scale / ext))
+    return np.where(np.isfinite(level), level, median)
 
 
 def greedy_step(

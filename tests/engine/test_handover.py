@@ -81,7 +81,7 @@ def test_boundaries_of_learned_pieces_move_too(drawing_library, blended, monkeyp
         prim = matcher.primitives[piece.primitive] if piece.primitive >= 0 else None
         return prim is not None and prim.origin != "learned" and not prim.rhythmic
 
-    monkeypatch.setattr(handover, "_movement", library_only)
+    monkeypatch.setattr(handover, "is_movement", library_only)
     _assert_nearer(with_learned, _cut_errors(drawing_library, blended, one_missing=True))
 
 
@@ -93,8 +93,8 @@ def test_a_learned_piece_pays_nothing_for_ending_early(drawing_library, blended)
         seq.positions, seq.dt, [learned, *drawing_library], engine.SegmentOptions()
     )
     theta = np.zeros((2, 3))
-    assert handover._end_cost(matcher, Piece(0, 100, 0, 0.0, 1.0, theta)) == 0.0
-    assert handover._end_cost(matcher, Piece(0, 100, 1, 0.0, 1.0, theta)) == handover.END_COST
+    assert handover.end_cost(matcher, Piece(0, 100, 0, 0.0, 1.0, theta)) == 0.0
+    assert handover.end_cost(matcher, Piece(0, 100, 1, 0.0, 1.0, theta)) == handover.END_COST
 
 
 def test_a_boundary_next_to_a_rhythmic_piece_stays(drawing_library, blended):

@@ -46,6 +46,7 @@ def test_a_changed_constant_is_not_served_the_old_prior(monkeypatch):
 def test_a_primitive_no_longer_used_is_forgotten():
     prim = _primitive()
     prior_memo.cached_prior(prim)
+    gc.collect()  # primitives earlier tests left in reference cycles go first
     n = len(prior_memo._memo)
     del prim
     gc.collect()

@@ -5,26 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.metrics import assign_segments, score_sequence
+from benchmarks.metrics import assign_segments
 from benchmarks.table2 import build_sequences
 from engine.matching.matcher import LibraryMatcher
 from engine.matching.scoring import length_scale
-from engine.primitives.training import train_primitive
 from engine.segmentation import stretched
-from engine.segmentation.pipeline import segment
-from engine.segmentation.result import SegmentOptions
 from engine.segmentation.search import NEW, Piece, SearchParams
 from fixtures import drawing
+from tests.engine.table2_cases import run_missing
 
 DT = drawing.DT
 
 
 def _run(seed: int, k: int, missing: str) -> tuple[bool, int]:
-    demos, dt = drawing.library_demonstrations(seed)
-    lib = [train_primitive(v, dt, name=n) for n, v in demos.items() if n != missing]
-    seq = build_sequences(20, seed, "coarticulated")[k]
-    r = segment(seq.positions, DT, lib, SegmentOptions(learn=True))
-    score = score_sequence(r.segments, seq.boundaries, seq.labels, DT, missing=missing)
+    score, r, seq = run_missing(seed, k, missing)
     owners = assign_segments(r.segments, seq.boundaries)
     found = sum(s.learned for s, lab in zip(owners, seq.labels, strict=True) if lab == missing)
     return score.sequence_correct, found

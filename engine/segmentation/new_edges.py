@@ -1,0 +1,133 @@
+"""Where a new piece meets the library movements it is co-articulated with.
+
+Where two movements blend, each library fit explains the overlap about as well as it
+explains its own samples, while a new piece is valued at the novelty threshold
+(:func:`engine.segmentation.search.new_level`), below any good fit. So the novelty search
+hands a new movement's overlaps to its library neighbours: on the co-articulated Table 2
+sequences the nodes of most badly cut learned boundaries lay 15-30 samples inside the
+new movement, though a candidate near the true boundary existed. The primitive learned
+from that piece is then short, and so are its later occurrences.
+
+Before a new piece is learned, :func:`widen_new_piece` moves each of its boundaries
+with a library neighbour to the candidate node within :data:`EDGE_RADIUS` seconds where
+the neighbour's fit (with the handover's price on a movement that ends unfinished,
+:mod:`engine.segmentation.handover`) plus the new piece valued as a learned primitive
+fits its own piece, :data:`EDGE_LEVEL` above the level, scores best, less the search's
+cut costs. A boundary stays where the neighbour is not a discrete library movement
+fitted within :data:`NEIGHBOUR_MISFIT`, where the recording slows to a dip there
+(:data:`engine.segmentation.cut_prior.DIP_RATIO`: movements that slow down hand over
+there, and paused ones are cut at the pause), and before a neighbour whose fit starts
+part-way into its movement (its movement began before the node already).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from engine.kinematics import speed_ratio
+from engine.matching.matcher import LibraryMatcher
+from engine.segmentation.cut_prior import DIP_RATIO
+from engine.segmentation.handover import HANDOVER_RADIUS, end_cost, is_movement, phase_left
+from engine.segmentation.search import NEW, Piece, SearchParams, new_level
+
+FloatArray = NDArray[np.float64]
+
+#: Per second, a new piece is valued this far above its level (``None``: boundaries
+#: stay). Chosen on seeds 0-9 of Table 2, checked on 10-19, 20-35 and the real
+#: demonstrations, see docs/decisions.md (new_edges.py).
+EDGE_LEVEL: float | None = 1.0
+#: Farthest a boundary moves, in seconds.
+EDGE_RADIUS = HANDOVER_RADIUS
+#: A neighbour whose calibrated misfit is not below this keeps its boundary.
+NEIGHBOUR_MISFIT = 1.0
+
+
+def widen_new_piece(
+    matcher: LibraryMatcher,
+    nodes: NDArray[np.int64],
+    pieces: Sequence[Piece],
+    new: Piece,
+    params: SearchParams,
+    *,
+    cut_cost: FloatArray | None = None,
+) -> Piece:
+    """``new`` (a new piece of ``pieces``) with its boundaries moved into co-articulated
+    library neighbours; ``new`` itself where nothing moves.
+
+    Parameters
+    ----------
+    nodes : ndarray of int, shape (n_nodes,)
+        The candidate nodes the search cut at (sorted).
+    cut_cost : ndarray, shape (n_nodes,), optional
+        The search's cost of cutting at each node, in score-seconds.
+    """
+    key = (new.start, new.end, NEW)
+    at = next((i for i, p in enumerate(pieces) if (p.start, p.end, p.primitive) == key), None)
+    if EDGE_LEVEL is None or at is None:
+        return new
+    prev = pieces[at - 1] if at > 0 else None
+    nxt = pieces[at + 1] if at + 1 < len(pieces) else None
+    dipped = speed_ratio(matcher.velocity, np.array([new.start, new.end]), params.dt) < DIP_RATIO
+    prev = None if dipped[0] or not _neighbour(matcher, prev) else prev
+    nxt = None if dipped[1] or not _neighbour(matcher, nxt) or nxt.phase0 > 0 else nxt
+    if prev is None and nxt is None:
+        return new
+    radius, shortest = int(round(EDGE_RADIUS / params.dt)), params.min_len - 1
+    starts, ends = np.array([new.start]), np.array([new.end])
+    if prev is not None:
+        near = np.abs(nodes - new.start) <= radius
+        starts = nodes[near & (nodes - prev.start >= shortest) & (new.end - nodes >= shortest)]
+    if nxt is not None:
+        near = np.abs(nodes - new.end) <= radius
+        ends = nodes[near & (nxt.end - nodes >= shortest) & (nodes - new.start >= shortest)]
+    if starts.shape[0] == 0 or ends.shape[0] == 0:
+        return new
+    costs = np.zeros(nodes.shape[0]) if cut_cost is None else np.asarray(cut_cost)
+    head = np.zeros(starts.shape[0])
+    if prev is not None:
+        head = _before(matcher, prev, starts, params.dt) - costs[np.searchsorted(nodes, starts)]
+    tail = np.zeros(ends.shape[0])
+    if nxt is not None:
+        tail = _after(matcher, nxt, ends, params.dt) - costs[np.searchsorted(nodes, ends)]
+    best, span = -np.inf, (int(new.start), int(new.end))
+    for s, value in zip(starts, head, strict=True):
+        ok = ends - s >= shortest
+        if not np.any(ok):
+            continue
+        own = matcher.match(int(s), ends[ok])
+        level = new_level(matcher, own, int(s), ends[ok], params)
+        mid = (ends[ok] - s) * params.dt * (level + EDGE_LEVEL)
+        total = value + mid + tail[ok]
+        j = int(np.argmax(np.where(np.isfinite(total), total, -np.inf)))
+        if np.isfinite(total[j]) and total[j] > best:
+            best, span = float(total[j]), (int(s), int(ends[ok][j]))
+    return replace(new, start=span[0], end=span[1])
+
+
+def _neighbour(matcher: LibraryMatcher, piece: Piece | None) -> bool:
+    """Whether ``piece`` is a discrete library movement fitted well enough to trade."""
+    return piece is not None and is_movement(matcher, piece) and piece.misfit < NEIGHBOUR_MISFIT
+
+
+def _before(matcher: LibraryMatcher, prev: Piece, ends: NDArray[np.int64], dt: float) -> FloatArray:
+    """Score-seconds of ``prev``'s primitive from its start to each of ``ends``."""
+    fit, p = matcher.match(int(prev.start), ends), prev.primitive
+    left = phase_left(fit.phase0[p], fit.tau[p], ends - prev.start, dt)
+    return (ends - prev.start) * dt * fit.score[p] - end_cost(matcher, prev) * left
+
+
+def _after(matcher: LibraryMatcher, nxt: Piece, starts: NDArray[np.int64], dt: float) -> FloatArray:
+    """Score-seconds of ``nxt``'s primitive from each of ``starts`` to its end."""
+    fits = matcher.match_many([(int(s), np.array([int(nxt.end)])) for s in starts])
+    q, cost = nxt.primitive, end_cost(matcher, nxt)
+    return np.array(
+        [
+            (nxt.end - s) * dt * f.score[q, 0]
+            - cost * float(phase_left(f.phase0[q, 0], f.tau[q, 0], nxt.end - s, dt))
+            for s, f in zip(starts, fits, strict=True)
+        ]
+    )
