@@ -165,7 +165,6 @@ def global_search(
     found = matcher.match_many([(int(nodes[i]), nodes[edges[i]]) for i in todo])
     matches = dict(zip(todo, found, strict=True))
     ends_cost = np.zeros(k) if cut_cost is None else np.asarray(cut_cost, dtype=float)
-    # unexplained samples before each sample
     # whether the best library piece ending at each node is the source of a learned
     # primitive (a new piece beside one pays NEW_BESIDE_SOURCE)
     source_end = np.zeros(k, dtype=bool)
@@ -173,6 +172,7 @@ def global_search(
     if NEW_BESIDE_SOURCE is not None and allow_new and sources:
         for prim, (a, b) in sources.items():
             source_at.setdefault(int(a), []).append((int(prim), int(b)))
+    # unexplained samples before each sample
     loose = None
     if explained is not None:
         loose = np.concatenate([[0], np.cumsum(~np.asarray(explained, dtype=bool))])
