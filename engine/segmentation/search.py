@@ -55,8 +55,8 @@ THRESHOLD = -0.8
 NEW_PENALTY = 0.9
 #: Extra cost of a new piece that follows another new piece, in score-seconds.
 NEW_AFTER_NEW = 3.0
-#: Extra cost of a new piece beside the very piece a primitive was learned from in this
-#: run (``sources`` of :func:`global_search`), in score-seconds; ``None``: none.
+#: Extra cost of a new piece beside a piece of a primitive learned in this run
+#: (``sources`` of :func:`global_search`), in score-seconds; ``None``: none.
 NEW_BESIDE_SOURCE: float | None = 3.0
 BASELINE = 0.5
 #: A new piece's noise model uses an extent of at least this many length scales of the
@@ -148,10 +148,11 @@ def global_search(
     that ends at that node (:mod:`engine.segmentation.cut_prior`).
 
     ``sources`` maps a primitive learned in this run to the ``(start, end)`` of the piece
-    it was learned from. A new piece next to a piece of that primitive over exactly that
-    span pays :data:`NEW_BESIDE_SOURCE` more, for the reason a new piece after a new one
-    does: once one half of a new movement is learned, the other half next to it would
-    otherwise come back as new on its own.
+    it was learned from. A new piece next to a piece of that primitive pays
+    :data:`NEW_BESIDE_SOURCE` more, for the reason a new piece after a new one does:
+    once one half of a new movement is learned, the other half next to it would
+    otherwise come back as new on its own. A new piece that spans the whole source pays
+    nothing: it may learn again, whole, a movement first learned from a piece cut short.
     """
     k = nodes.shape[0]
     best = np.full((k, 2), -np.inf)
@@ -165,13 +166,10 @@ def global_search(
     found = matcher.match_many([(int(nodes[i]), nodes[edges[i]]) for i in todo])
     matches = dict(zip(todo, found, strict=True))
     ends_cost = np.zeros(k) if cut_cost is None else np.asarray(cut_cost, dtype=float)
-    # whether the best library piece ending at each node is the source of a learned
-    # primitive (a new piece beside one pays NEW_BESIDE_SOURCE)
-    source_end = np.zeros(k, dtype=bool)
-    source_at: dict[int, list[tuple[int, int]]] = {}
-    if NEW_BESIDE_SOURCE is not None and allow_new and sources:
-        for prim, (a, b) in sources.items():
-            source_at.setdefault(int(a), []).append((int(prim), int(b)))
+    # the learned primitive (or -1) of the best library piece ending at each node: a new
+    # piece beside it pays NEW_BESIDE_SOURCE unless it spans the primitive's source
+    learned_end = np.full(k, -1, dtype=np.int64)
+    beside = NEW_BESIDE_SOURCE if allow_new and sources else None
     # unexplained samples before each sample
     loose = None
     if explained is not None:
@@ -187,16 +185,18 @@ def global_search(
         dur = (nodes[js] - nodes[i]) * params.dt
         lib_val = dur * sc - params.penalty - ends_cost[js]
         # each end is reached once from this node, so the updates are independent
-        source = np.zeros(js.shape[0], dtype=bool)
-        for prim, b in source_at.get(int(nodes[i]), ()):
-            source |= (m == prim) & (nodes[js] == b)
-        after = best[i, 1] - np.where(source, NEW_BESIDE_SOURCE or 0.0, 0.0)
+        after = np.full(js.shape[0], best[i, 1])
+        if beside is not None and back[i, 1, 0] >= 0:  # from the new piece ending here
+            new_start = int(nodes[back[i, 1, 0]])
+            pays = [q in sources and not _spans(sources[q], new_start, nodes[i]) for q in m]
+            after -= np.where(pays, beside, 0.0)
         from_state = (after > best[i, 0]).astype(np.int64)
         lib_total = np.maximum(best[i, 0], after) + lib_val
         up = np.nonzero(lib_total > best[js, 0])[0]
         best[js[up], 0] = lib_total[up]
         back[js[up], 0] = np.column_stack([np.full(up.shape[0], i), from_state[up], up])
-        source_end[js[up]] = source[up]
+        if beside is not None:
+            learned_end[js[up]] = np.where(np.isin(m[up], list(sources)), m[up], -1)
         if allow_new:
             a = int(nodes[i])
             level = new_level(matcher, pm, a, nodes[js], params)
@@ -211,14 +211,15 @@ def global_search(
                 n_explained = n_all - (loose[nodes[js]] - loose[a])
                 new_val[n_explained > EXPLAINED_SHARE * n_all] = -np.inf
             after_new = best[i, 1] - params.new_after_new
-            after_lib = best[i, 0] - ((NEW_BESIDE_SOURCE or 0.0) if source_end[i] else 0.0)
-            new_from = 0 if after_lib >= after_new else 1
-            new_total = max(after_lib, after_new) + new_val
+            after_lib = np.full(js.shape[0], best[i, 0])
+            if beside is not None and learned_end[i] >= 0:  # after a learned primitive
+                source = sources[int(learned_end[i])]
+                after_lib -= np.where(_spans(source, a, nodes[js]), 0.0, beside)
+            new_from = np.where(after_lib >= after_new, 0, 1)
+            new_total = np.maximum(after_lib, after_new) + new_val
             up = np.nonzero(new_total > best[js, 1])[0]
             best[js[up], 1] = new_total[up]
-            back[js[up], 1] = np.column_stack(
-                [np.full(up.shape[0], i), np.full(up.shape[0], new_from), up]
-            )
+            back[js[up], 1] = np.column_stack([np.full(up.shape[0], i), new_from[up], up])
     last = k - 1
     if not np.any(np.isfinite(best[last])):
         reachable = np.nonzero(np.any(np.isfinite(best), axis=1))[0]
@@ -239,6 +240,11 @@ def global_search(
         j, state = i, prev_state
     pieces.reverse()
     return pieces
+
+
+def _spans(source: tuple[int, int], start: int, end: NDArray[np.int64] | int) -> NDArray[np.bool_]:
+    """Whether a piece from ``start`` to ``end`` spans ``source``'s ``(start, end)``."""
+    return (start <= source[0]) & (np.asarray(end) >= source[1])
 
 
 def new_level(

@@ -283,8 +283,8 @@ def _carrot_at_default(name: str) -> list[str]:
 def test_a_retract_beside_the_rest_learned_after_it_is_not_learned_too(monkeypatch) -> None:
     """carrot-02 ends with a retract the library fits loosely and a rest it lacks. Once
     the rest is learned, the retract beside it would come back as new (the other half
-    of one new movement) unless a new piece beside a learned primitive's own piece pays
-    as a new piece after a new one does."""
+    of one new movement) unless a new piece beside a piece of a primitive learned in the
+    run pays as a new piece after a new one does."""
     assert _carrot_at_default("carrot-02")[-1] == "retract"
     monkeypatch.setattr(search, "NEW_BESIDE_SOURCE", None)
     assert _carrot_at_default("carrot-02")[-1].startswith("new")
