@@ -114,22 +114,34 @@ def _values(
     matcher: LibraryMatcher, prev: Piece, nxt: Piece, near: NDArray[np.int64], dt: float
 ) -> FloatArray:
     """Score-seconds of the two pieces cut at each of ``near``, ending early priced."""
-    first = matcher.match(int(prev.start), near)
-    p = prev.primitive
-    head = (near - prev.start) * dt * first.score[p] - end_cost(matcher, prev) * phase_left(
-        first.phase0[p], first.tau[p], near - prev.start, dt
-    )
-    seconds = matcher.match_many([(int(m), np.array([int(nxt.end)])) for m in near])
-    q, q_cost = nxt.primitive, end_cost(matcher, nxt)
-    tail = np.array(
+    value = head_values(matcher, prev, near, dt) + tail_values(matcher, nxt, near, dt)
+    return np.where(np.isfinite(value), value, -np.inf)
+
+
+def head_values(
+    matcher: LibraryMatcher, prev: Piece, ends: NDArray[np.int64], dt: float
+) -> FloatArray:
+    """Score-seconds of ``prev``'s primitive from its start to each of ``ends``, ending
+    its movement early priced (:func:`end_cost`)."""
+    fit, p = matcher.match(int(prev.start), ends), prev.primitive
+    left = phase_left(fit.phase0[p], fit.tau[p], ends - prev.start, dt)
+    return (ends - prev.start) * dt * fit.score[p] - end_cost(matcher, prev) * left
+
+
+def tail_values(
+    matcher: LibraryMatcher, nxt: Piece, starts: NDArray[np.int64], dt: float
+) -> FloatArray:
+    """Score-seconds of ``nxt``'s primitive from each of ``starts`` to its end, ending
+    its movement early priced (:func:`end_cost`)."""
+    fits = matcher.match_many([(int(s), np.array([int(nxt.end)])) for s in starts])
+    q, cost = nxt.primitive, end_cost(matcher, nxt)
+    return np.array(
         [
-            (nxt.end - m) * dt * pm.score[q, 0]
-            - q_cost * float(phase_left(pm.phase0[q, 0], pm.tau[q, 0], nxt.end - m, dt))
-            for m, pm in zip(near, seconds, strict=True)
+            (nxt.end - s) * dt * f.score[q, 0]
+            - cost * float(phase_left(f.phase0[q, 0], f.tau[q, 0], nxt.end - s, dt))
+            for s, f in zip(starts, fits, strict=True)
         ]
     )
-    value = head + tail
-    return np.where(np.isfinite(value), value, -np.inf)
 
 
 def _refit(matcher: LibraryMatcher, piece: Piece, start: int, end: int) -> Piece:

@@ -31,7 +31,12 @@ from numpy.typing import NDArray
 from engine.kinematics import speed_ratio
 from engine.matching.matcher import LibraryMatcher
 from engine.segmentation.cut_prior import DIP_RATIO
-from engine.segmentation.handover import HANDOVER_RADIUS, end_cost, is_movement, phase_left
+from engine.segmentation.handover import (
+    HANDOVER_RADIUS,
+    head_values,
+    is_movement,
+    tail_values,
+)
 from engine.segmentation.search import NEW, Piece, SearchParams, new_level
 
 FloatArray = NDArray[np.float64]
@@ -89,10 +94,10 @@ def widen_new_piece(
     costs = np.zeros(nodes.shape[0]) if cut_cost is None else np.asarray(cut_cost)
     head = np.zeros(starts.shape[0])
     if prev is not None:
-        head = _before(matcher, prev, starts, params.dt) - costs[np.searchsorted(nodes, starts)]
+        head = head_values(matcher, prev, starts, params.dt) - costs[np.searchsorted(nodes, starts)]
     tail = np.zeros(ends.shape[0])
     if nxt is not None:
-        tail = _after(matcher, nxt, ends, params.dt) - costs[np.searchsorted(nodes, ends)]
+        tail = tail_values(matcher, nxt, ends, params.dt) - costs[np.searchsorted(nodes, ends)]
     best, span = -np.inf, (int(new.start), int(new.end))
     for s, value in zip(starts, head, strict=True):
         ok = ends - s >= shortest
@@ -111,23 +116,3 @@ def widen_new_piece(
 def _neighbour(matcher: LibraryMatcher, piece: Piece | None) -> bool:
     """Whether ``piece`` is a discrete library movement fitted well enough to trade."""
     return piece is not None and is_movement(matcher, piece) and piece.misfit < NEIGHBOUR_MISFIT
-
-
-def _before(matcher: LibraryMatcher, prev: Piece, ends: NDArray[np.int64], dt: float) -> FloatArray:
-    """Score-seconds of ``prev``'s primitive from its start to each of ``ends``."""
-    fit, p = matcher.match(int(prev.start), ends), prev.primitive
-    left = phase_left(fit.phase0[p], fit.tau[p], ends - prev.start, dt)
-    return (ends - prev.start) * dt * fit.score[p] - end_cost(matcher, prev) * left
-
-
-def _after(matcher: LibraryMatcher, nxt: Piece, starts: NDArray[np.int64], dt: float) -> FloatArray:
-    """Score-seconds of ``nxt``'s primitive from each of ``starts`` to its end."""
-    fits = matcher.match_many([(int(s), np.array([int(nxt.end)])) for s in starts])
-    q, cost = nxt.primitive, end_cost(matcher, nxt)
-    return np.array(
-        [
-            (nxt.end - s) * dt * f.score[q, 0]
-            - cost * float(phase_left(f.phase0[q, 0], f.tau[q, 0], nxt.end - s, dt))
-            for s, f in zip(starts, fits, strict=True)
-        ]
-    )
