@@ -18,6 +18,15 @@ fitted within :data:`NEIGHBOUR_MISFIT`, where the recording slows to a dip there
 (:data:`engine.segmentation.cut_prior.DIP_RATIO`: movements that slow down hand over
 there, and paused ones are cut at the pause), and before a neighbour whose fit starts
 part-way into its movement (its movement began before the node already).
+
+The opposite happens too: a new piece that takes a whole library movement beside the
+missing one (one piece saves a penalty and a cut, and a new piece's samples all count at
+its level). :func:`shed_known_movement` then splits off the side of the piece that a
+library primitive fits well, whole (from its start to its end, within
+:data:`WHOLE_PHASE`) and at an ordinary duration, and learns the rest only. It cuts only
+at a node that costs less than :data:`SHED_COST`: in a recording whose movements pause,
+only at a pause (a part of a new movement may look like a whole known one there, but it
+does not stop).
 """
 
 from __future__ import annotations
@@ -35,9 +44,11 @@ from engine.segmentation.handover import (
     HANDOVER_RADIUS,
     head_values,
     is_movement,
+    phase_left,
     tail_values,
 )
 from engine.segmentation.search import NEW, Piece, SearchParams, new_level
+from engine.segmentation.stretched import best_split, well_fitted
 
 FloatArray = NDArray[np.float64]
 
@@ -49,6 +60,15 @@ EDGE_LEVEL: float | None = 1.0
 EDGE_RADIUS = HANDOVER_RADIUS
 #: A neighbour whose calibrated misfit is not below this keeps its boundary.
 NEIGHBOUR_MISFIT = 1.0
+#: A known movement is split off a new piece only at a node whose cut cost
+#: (:func:`engine.segmentation.cut_prior.cut_costs`, score-seconds) is below this
+#: (``None``: never). Chosen on seeds 0-9 of Table 2, see docs/decisions.md.
+SHED_COST: float | None = 0.2
+#: The known movement must be fitted whole: it starts at most, and has at most left at
+#: its end, this much of its phase.
+WHOLE_PHASE = 0.1
+#: ... and span at least this share of the new piece.
+SHED_SHARE = 0.25
 
 
 def widen_new_piece(
@@ -116,3 +136,50 @@ def widen_new_piece(
 def _neighbour(matcher: LibraryMatcher, piece: Piece | None) -> bool:
     """Whether ``piece`` is a discrete library movement fitted well enough to trade."""
     return piece is not None and is_movement(matcher, piece) and piece.misfit < NEIGHBOUR_MISFIT
+
+
+def shed_known_movement(
+    matcher: LibraryMatcher,
+    nodes: NDArray[np.int64],
+    new: Piece,
+    params: SearchParams,
+    *,
+    cut_cost: FloatArray | None = None,
+) -> Piece:
+    """``new`` without a whole library movement at one of its ends; ``new`` itself where
+    it has none.
+
+    The side split off is the best that a discrete library primitive fits well at an
+    ordinary duration (:func:`engine.segmentation.stretched.well_fitted`), from the start
+    of its movement to its end (within :data:`WHOLE_PHASE`), over at least
+    :data:`SHED_SHARE` of ``new``; it is left to the next search, which the library and
+    the primitive learned from the rest explain.
+
+    Parameters
+    ----------
+    nodes : ndarray of int, shape (n_nodes,)
+        The candidate nodes the search cut at (sorted).
+    cut_cost : ndarray, shape (n_nodes,), optional
+        The search's cost of cutting at each node, in score-seconds; only nodes below
+        :data:`SHED_COST` may cut (all, without it).
+    """
+    if SHED_COST is None:
+        return new
+    inside = (nodes > new.start) & (nodes < new.end)
+    if cut_cost is not None:
+        inside &= np.asarray(cut_cost) < SHED_COST
+    shortest = SHED_SHARE * (new.end - new.start)
+
+    def whole(kept: Piece) -> bool:
+        samples = np.array([kept.end - kept.start], dtype=np.float64)
+        left = phase_left(np.array([kept.phase0]), np.array([kept.tau]), samples, params.dt)
+        return (
+            is_movement(matcher, kept)
+            and well_fitted(matcher, kept)
+            and kept.phase0 <= WHOLE_PHASE
+            and float(left[0]) <= WHOLE_PHASE
+            and kept.end - kept.start >= shortest
+        )
+
+    rest = best_split(matcher, nodes[inside], new, params, whole)
+    return new if rest is None else replace(new, start=rest.start, end=rest.end)

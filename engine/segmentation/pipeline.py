@@ -31,7 +31,7 @@ from engine.segmentation.cut_prior import cut_costs, stopped_at
 from engine.segmentation.dtw import dtw_segment
 from engine.segmentation.explained import explained_samples
 from engine.segmentation.handover import finish_movements
-from engine.segmentation.new_edges import widen_new_piece
+from engine.segmentation.new_edges import shed_known_movement, widen_new_piece
 from engine.segmentation.repeats import first_repetition, novel_part, stops_end_movements
 from engine.segmentation.reported_cuts import reported_cuts
 from engine.segmentation.rests import merge_rests
@@ -364,6 +364,7 @@ def _global(
             return pieces[:-1] + [found[0]], costs, found[1]
         proposed.add((first.start, first.end))
         first = widen_new_piece(matcher, nodes, pieces, first, params, cut_cost=costs)
+        first = shed_known_movement(matcher, nodes, first, params, cut_cost=costs)
         if SPLIT_REPEATS:
             first = first_repetition(matcher, nodes, first, params, n_basis=options.n_basis)
         if split_at_stops:

@@ -14,7 +14,7 @@ dropped from the result.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,17 +61,33 @@ def stretched_novelty(
             continue
         if np.mean(explained[p.start : p.end]) >= STRETCHED_SHARE:
             continue
-        split = _best_split(matcher, nodes, p, params)
+        split = best_split(matcher, nodes, p, params, lambda kept: well_fitted(matcher, kept))
         if split is not None:
             # a side the recording's end cuts off stays in its piece: nothing to learn
             return None if cut_off(matcher.velocity, split) else split
     return None
 
 
-def _best_split(
-    matcher: LibraryMatcher, nodes: NDArray[np.int64], piece: Piece, params: SearchParams
+def best_split(
+    matcher: LibraryMatcher,
+    nodes: NDArray[np.int64],
+    piece: Piece,
+    params: SearchParams,
+    keeps: Callable[[Piece], bool],
 ) -> Piece | None:
-    """The unexplained side of ``piece``'s best split, or ``None`` if no side fits."""
+    """The side of ``piece``'s best split that a library primitive does not keep.
+
+    ``piece`` is split at each of ``nodes`` inside it that leaves both sides at least
+    the search's shortest piece; the library's best fit of either side is kept where
+    ``keeps`` accepts it, and the split whose kept side is worth most (its score-seconds)
+    wins.
+
+    Returns
+    -------
+    Piece or None
+        A piece with ``primitive == NEW`` spanning the other side; ``None`` if no side of
+        any split is kept.
+    """
     inner = nodes[
         (nodes - piece.start >= params.min_len - 1) & (piece.end - nodes >= params.min_len - 1)
     ]
@@ -86,7 +102,7 @@ def _best_split(
             (kept_head, (int(c), int(piece.end))),
             (kept_tail, (int(piece.start), int(c))),
         ):
-            if not _fits(matcher, kept):
+            if not keeps(kept):
                 continue
             value = (kept.end - kept.start) * params.dt * kept.score
             if value > best_value:
@@ -97,7 +113,7 @@ def _best_split(
     return Piece(best_new[0], best_new[1], NEW, 0.0, 0.0, np.zeros((n_dof, 3)))
 
 
-def _fits(matcher: LibraryMatcher, piece: Piece) -> bool:
+def well_fitted(matcher: LibraryMatcher, piece: Piece) -> bool:
     """Whether a library primitive explains ``piece`` well at an ordinary duration."""
     return bool(piece.misfit < KEPT_MISFIT) and not is_long(
         matcher.primitives[piece.primitive], piece

@@ -10,7 +10,7 @@ from benchmarks.table2 import build_sequences
 from engine.matching.matcher import LibraryMatcher
 from engine.matching.scoring import length_scale
 from engine.segmentation import new_edges
-from engine.segmentation.new_edges import widen_new_piece
+from engine.segmentation.new_edges import shed_known_movement, widen_new_piece
 from engine.segmentation.search import NEW, Piece, SearchParams
 from fixtures import drawing
 from tests.engine.table2_cases import run_missing
@@ -63,3 +63,52 @@ def test_a_piece_not_among_the_search_pieces_is_returned_as_it_is(drawing_librar
     new = Piece(100, 200, NEW, 0.0, 0.0, theta)
     library = Piece(0, 300, 0, 1.0, 1.0, theta, misfit=0.2)
     assert widen_new_piece(matcher, nodes, [library], new, params) is new
+
+
+@pytest.mark.parametrize(
+    ("seed", "k", "missing"),
+    [(20, 13, "squiggle-long"), (23, 1, "semicircle-lt"), (24, 4, "semicircle-dn")],
+)
+def test_a_new_piece_leaves_a_whole_known_movement_beside_it_to_the_library(
+    seed, k, missing, monkeypatch
+):
+    """Co-articulated Table 2 sequences of seeds no constant was chosen on: the novelty
+    search's new piece takes the missing movement and a whole library movement beside
+    it (one piece saves a penalty and a cut). With the known movement split off before
+    learning, every cut is right; without, one is not."""
+    right, cuts = _right(seed, k, missing)
+    assert right and cuts == 5
+    monkeypatch.setattr(new_edges, "SHED_COST", None)
+    right_off, cuts_off = _right(seed, k, missing)
+    assert not right_off and cuts_off < 5
+
+
+def _two_movements(drawing_library):
+    seq = build_sequences(1, 0, "coarticulated")[0]
+    y = seq.positions
+    matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
+    matcher.extend(drawing_library)
+    nodes = np.arange(0, y.shape[0], 5, dtype=np.int64)
+    b = seq.boundaries
+    new = Piece(int(b[0]), int(b[2]), NEW, 0.0, 0.0, np.zeros((y.shape[1], 3)))
+    return matcher, nodes, new, int(b[1])
+
+
+def test_a_new_piece_over_two_known_movements_sheds_one_at_their_boundary(drawing_library):
+    """A piece over the first two movements of a sequence the library knows whole: one of
+    them is split off within 0.1 s of the true boundary."""
+    matcher, nodes, new, boundary = _two_movements(drawing_library)
+    params = SearchParams(min_len=31, max_len=301, dt=DT)
+    rest = shed_known_movement(matcher, nodes, new, params)
+    assert (rest.start == new.start) != (rest.end == new.end)
+    cut = rest.end if rest.start == new.start else rest.start
+    assert abs(cut - boundary) <= 10
+
+
+def test_no_known_movement_is_shed_where_every_cut_would_cost_too_much(drawing_library):
+    """In a recording whose movements pause, a cut where it moves costs about its speed
+    ratio: only nodes below ``SHED_COST`` may split a new piece."""
+    matcher, nodes, new, _ = _two_movements(drawing_library)
+    params = SearchParams(min_len=31, max_len=301, dt=DT)
+    costly = np.full(nodes.shape[0], new_edges.SHED_COST)
+    assert shed_known_movement(matcher, nodes, new, params, cut_cost=costly) is new
