@@ -39,17 +39,19 @@ def test_a_learned_movement_keeps_the_overlaps_its_neighbours_took(seed, k, miss
     assert not right_off and cuts_off < 5
 
 
-def _setting(drawing_library):
+def _setting(drawing_library, step: int = 10):
+    """The first co-articulated sequence of seed 0 with the complete library: matcher,
+    a node every ``step`` samples, search parameters and the true boundaries."""
     seq = build_sequences(1, 0, "coarticulated")[0]
     y = seq.positions
     matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
     matcher.extend(drawing_library)
-    nodes = np.arange(0, y.shape[0], 10, dtype=np.int64)
-    return matcher, nodes, SearchParams(min_len=31, max_len=301, dt=DT)
+    nodes = np.arange(0, y.shape[0], step, dtype=np.int64)
+    return matcher, nodes, SearchParams(min_len=31, max_len=301, dt=DT), seq.boundaries
 
 
 def test_a_new_piece_without_library_neighbours_keeps_its_boundaries(drawing_library):
-    matcher, nodes, params = _setting(drawing_library)
+    matcher, nodes, params, _ = _setting(drawing_library)
     theta = np.zeros((matcher.y.shape[1], 3))
     new = Piece(100, 200, NEW, 0.0, 0.0, theta)
     alone = [Piece(0, 100, NEW, 0.0, 0.0, theta), new, Piece(200, 300, NEW, 0.0, 0.0, theta)]
@@ -58,7 +60,7 @@ def test_a_new_piece_without_library_neighbours_keeps_its_boundaries(drawing_lib
 
 def test_a_piece_not_among_the_search_pieces_is_returned_as_it_is(drawing_library):
     """The stretched proposal's new side is no piece of the search: nothing moves."""
-    matcher, nodes, params = _setting(drawing_library)
+    matcher, nodes, params, _ = _setting(drawing_library)
     theta = np.zeros((matcher.y.shape[1], 3))
     new = Piece(100, 200, NEW, 0.0, 0.0, theta)
     library = Piece(0, 300, 0, 1.0, 1.0, theta, misfit=0.2)
@@ -84,21 +86,17 @@ def test_a_new_piece_leaves_a_whole_known_movement_beside_it_to_the_library(
 
 
 def _two_movements(drawing_library):
-    seq = build_sequences(1, 0, "coarticulated")[0]
-    y = seq.positions
-    matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
-    matcher.extend(drawing_library)
-    nodes = np.arange(0, y.shape[0], 5, dtype=np.int64)
-    b = seq.boundaries
-    new = Piece(int(b[0]), int(b[2]), NEW, 0.0, 0.0, np.zeros((y.shape[1], 3)))
-    return matcher, nodes, new, int(b[1])
+    """A new piece over the first two movements of ``_setting``'s sequence, and the
+    true boundary between them."""
+    matcher, nodes, params, b = _setting(drawing_library, step=5)
+    new = Piece(int(b[0]), int(b[2]), NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3)))
+    return matcher, nodes, params, new, int(b[1])
 
 
 def test_a_new_piece_over_two_known_movements_sheds_one_at_their_boundary(drawing_library):
     """A piece over the first two movements of a sequence the library knows whole: one of
     them is split off within 0.1 s of the true boundary."""
-    matcher, nodes, new, boundary = _two_movements(drawing_library)
-    params = SearchParams(min_len=31, max_len=301, dt=DT)
+    matcher, nodes, params, new, boundary = _two_movements(drawing_library)
     rest = shed_known_movement(matcher, nodes, new, params)
     assert (rest.start == new.start) != (rest.end == new.end)
     cut = rest.end if rest.start == new.start else rest.start
@@ -108,7 +106,6 @@ def test_a_new_piece_over_two_known_movements_sheds_one_at_their_boundary(drawin
 def test_no_known_movement_is_shed_where_every_cut_would_cost_too_much(drawing_library):
     """In a recording whose movements pause, a cut where it moves costs about its speed
     ratio: only nodes below ``SHED_COST`` may split a new piece."""
-    matcher, nodes, new, _ = _two_movements(drawing_library)
-    params = SearchParams(min_len=31, max_len=301, dt=DT)
+    matcher, nodes, params, new, _ = _two_movements(drawing_library)
     costly = np.full(nodes.shape[0], new_edges.SHED_COST)
     assert shed_known_movement(matcher, nodes, new, params, cut_cost=costly) is new
