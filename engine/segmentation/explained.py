@@ -46,6 +46,12 @@ LOCAL_WINDOW: float | None = 0.4
 #: A discrete piece is long, and judged locally, when its fitted movement lasts more than
 #: this many times its primitive's median demonstrated duration (0: every piece).
 LONG_RATIO = 1.4
+#: A library piece whose priors (:mod:`engine.matching.priors`) cost more than this,
+#: in score-seconds per second, explains none of its samples: its fit needs a duration
+#: or goal offsets its demonstrations never showed (a mirrored reach fitted the
+#: carrot retract within the noise); ``None``: the misfit alone decides. A typical
+#: instance costs 0.5 (:func:`engine.segmentation.search.typical_prior_cost`).
+PRIOR_LIMIT: float | None = 2.0
 #: In a long piece, the noise at each sample is taken at the extent of the recording
 #: within this share of the primitive's median demonstrated duration around it (``None``:
 #: at the whole piece's extent). A primitive learned in a run keeps the piece's extent:
@@ -137,7 +143,7 @@ def explained_samples(
     """
     out = np.zeros(n, dtype=bool)
     for p in library_only:
-        if not p.misfit < misfit:
+        if not p.misfit < misfit or not _plausible(matcher, p):
             continue
         if LOCAL_WINDOW is None or not is_long(matcher.primitives[p.primitive], p):
             out[p.start : p.end] = True
@@ -147,5 +153,20 @@ def explained_samples(
         local = uniform_filter1d(chi, size=width, mode="nearest")
         out[p.start : p.end] = local[:-1] < misfit
     if library_only:
-        out[-1] = library_only[-1].misfit < misfit
+        last = library_only[-1]
+        out[-1] = last.misfit < misfit and _plausible(matcher, last)
     return out
+
+
+def prior_cost(matcher: LibraryMatcher, piece: Piece) -> float:
+    """What the duration and goal-offset priors take off ``piece``'s score, in
+    score-seconds per second (its primitive's fit of ``y[start : end + 1]``)."""
+    pm = matcher.match(int(piece.start), np.array([int(piece.end)]))
+    i = piece.primitive
+    raw_misfit = pm.misfit[i, 0] * float(matcher.calibration[i])  # as the level counts it
+    return float(pm.level[i, 0] - pm.score[i, 0] - 0.5 * raw_misfit)
+
+
+def _plausible(matcher: LibraryMatcher, piece: Piece) -> bool:
+    """Whether ``piece``'s priors cost at most :data:`PRIOR_LIMIT`."""
+    return PRIOR_LIMIT is None or prior_cost(matcher, piece) <= PRIOR_LIMIT

@@ -352,7 +352,10 @@ def _global(
             sources=sources,
         )
         new = [p for p in pieces if p.primitive == NEW]
-        first = new[0] if new else None
+        fresh = [p for p in new if (p.start, p.end) not in proposed]
+        if new and not fresh:
+            break  # what was learned from each did not take it: they stay unexplained
+        first = fresh[0] if fresh else None
         if first is None and explained is not None:
             first = stretched_novelty(matcher, nodes, pieces, explained, params)
         if first is None:
@@ -361,6 +364,8 @@ def _global(
             break  # what was learned from it did not take it: it stays unexplained
         found = partial(first)
         if found is not None:  # the last piece, the beginning of a library movement
+            if any(p.primitive == NEW for p in pieces[:-1]):
+                break  # new pieces before it stay unexplained: the library's search stands
             return pieces[:-1] + [found[0]], costs, found[1]
         proposed.add((first.start, first.end))
         first = widen_new_piece(matcher, nodes, pieces, first, params, cut_cost=costs)

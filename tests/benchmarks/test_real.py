@@ -35,7 +35,7 @@ from benchmarks.real_metrics import (
     score_recording,
 )
 from engine import Segment
-from engine.segmentation import search
+from engine.segmentation import explained, search
 
 
 def _spans(*items: tuple[float, float, str]) -> list[Span]:
@@ -267,14 +267,16 @@ def test_carrot_with_learning_off_keeps_its_labels_and_cuts(tmp_path: Path) -> N
     assert row["cuts_correct"] >= CARROT_CUTS_MIN
 
 
-def _carrot_at_default(name: str) -> list[str]:
+def _carrot_at_default(name: str, removed: str | None = None) -> list[str]:
     """Labels of the merged spans of carrot recording ``name``, segmented with the
-    complete library of its fold (trained on the other sessions) and learning on."""
+    library of its fold (trained on the other sessions; without the primitive
+    ``removed``) and learning on."""
     task = load_task("carrot", data_dir())
     recs = [resample(r, ENGINE_DT_S) for r in task.recordings]
     idx = [r.name for r in recs].index(name)
     fold = next(f for f, ids in enumerate(task.folds) if idx in ids)
     library = real.train_library(real.training_pieces(task, recs, fold), ENGINE_DT_S)
+    library = [p for p in library if p.name != removed]
     result = engine.segment(recs[idx].positions, recs[idx].dt, library, engine.SegmentOptions())
     return [s.label for s in merge_spans(real.spans_of(result.segments, recs[idx].dt))]
 
@@ -288,3 +290,22 @@ def test_a_retract_beside_the_rest_learned_after_it_is_not_learned_too(monkeypat
     assert _carrot_at_default("carrot-02")[-1] == "retract"
     monkeypatch.setattr(search, "NEW_BESIDE_SOURCE", None)
     assert _carrot_at_default("carrot-02")[-1].startswith("new")
+
+
+@pytest.mark.skipif(_CARROT is not None, reason=f"real demonstrations absent: {_CARROT}")
+def test_a_new_piece_that_cannot_be_learned_does_not_stop_the_next_from_being_learned() -> None:
+    """carrot-08 without the retract primitive: the first new piece of the novelty
+    search, the 0.9 s before the reach, comes back as new after its primitive is learned
+    (that primitive does not take it); the retract, a later new piece of the same
+    search, is still learned instead of being left to the grate."""
+    assert _carrot_at_default("carrot-08", removed="retract")[-1].startswith("new")
+
+
+@pytest.mark.skipif(_CARROT is not None, reason=f"real demonstrations absent: {_CARROT}")
+def test_a_retract_is_not_explained_by_the_reach_mirrored(monkeypatch) -> None:
+    """carrot-05 without the retract primitive: the reach fits the retract within the
+    noise with its goal offsets reversed; the priors make such a fit explain nothing, so
+    the retract is learned."""
+    assert _carrot_at_default("carrot-05", removed="retract")[-1].startswith("new")
+    monkeypatch.setattr(explained, "PRIOR_LIMIT", None)
+    assert _carrot_at_default("carrot-05", removed="retract")[-1] == "reach"

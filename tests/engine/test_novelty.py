@@ -17,7 +17,14 @@ from engine.segmentation import pipeline as segmentation
 from engine.segmentation.explained import explained_samples, sample_misfits
 from engine.segmentation.pipeline import segment
 from engine.segmentation.result import SegmentOptions
-from engine.segmentation.search import EXPLAINED_SHARE, NEW, Piece, SearchParams, global_search
+from engine.segmentation.search import (
+    EXPLAINED_SHARE,
+    NEW,
+    Piece,
+    SearchParams,
+    best_piece,
+    global_search,
+)
 from fixtures import drawing
 from fixtures.sequences import make_sequence
 
@@ -63,8 +70,9 @@ def test_no_new_piece_inside_explained_samples(drawing_library, held_out_instanc
 
 def test_explained_marks_the_samples_of_well_fitting_pieces(monkeypatch):
     """Samples start .. end - 1 of each piece carry its verdict; the last sample the last's
-    (each piece's mean alone, ``LOCAL_WINDOW = None``)."""
+    (each piece's mean alone, ``LOCAL_WINDOW = None``; no prior check, no matcher)."""
     monkeypatch.setattr(explained, "LOCAL_WINDOW", None)
+    monkeypatch.setattr(explained, "PRIOR_LIMIT", None)
     pieces = [
         Piece(0, 4, 0, 0.0, 1.0, np.zeros((1, 3)), misfit=0.2),
         Piece(4, 7, 1, 0.0, 1.0, np.zeros((1, 3)), misfit=0.9),
@@ -72,6 +80,34 @@ def test_explained_marks_the_samples_of_well_fitting_pieces(monkeypatch):
     ]
     out = explained_samples(None, pieces, 10, 0.5)
     assert out.tolist() == [True] * 4 + [False] * 3 + [True] * 3
+
+
+def _one_piece(drawing_library, name: str, reverse: bool):
+    """A demonstration of ``name`` (reversed in time if ``reverse``), the matcher of it
+    with that primitive alone, and its one piece."""
+    primitive = next(p for p in drawing_library if p.name == name)
+    demos, _ = drawing.library_demonstrations(0)
+    y = demos[name][0][::-1].copy() if reverse else demos[name][0]
+    matcher = LibraryMatcher(y, DT, length_scale(y, DT), min_duration=0.3, max_duration=3.0)
+    matcher.extend([primitive])
+    return matcher, best_piece(matcher.match(0, np.array([y.shape[0] - 1])), 0)
+
+
+def test_a_mirrored_fit_explains_nothing_however_small_its_misfit(drawing_library, monkeypatch):
+    """``line`` drawn backwards: per-DOF goal scaling fits it within the noise (the goal
+    offsets flip sign), but no demonstration of ``line`` went that way, so the priors
+    cost far more than ``PRIOR_LIMIT`` and none of its samples is explained; the line
+    drawn forwards is."""
+    matcher, mirrored = _one_piece(drawing_library, "line", reverse=True)
+    n = matcher.y.shape[0]
+    assert mirrored.misfit < 0.5
+    assert explained.prior_cost(matcher, mirrored) > 3 * explained.PRIOR_LIMIT
+    assert not np.any(explained_samples(matcher, [mirrored], n, 1.0))
+    matcher_fwd, forward = _one_piece(drawing_library, "line", reverse=False)
+    assert explained.prior_cost(matcher_fwd, forward) < explained.PRIOR_LIMIT
+    assert np.all(explained_samples(matcher_fwd, [forward], matcher_fwd.y.shape[0], 1.0))
+    monkeypatch.setattr(explained, "PRIOR_LIMIT", None)
+    assert np.all(explained_samples(matcher, [mirrored], n, 1.0))
 
 
 def test_a_piece_explains_only_the_samples_it_fits(
