@@ -42,6 +42,7 @@ from engine.segmentation.search import (
     SearchParams,
     global_search,
     greedy_step,
+    new_piece,
     refine_cuts,
 )
 from engine.segmentation.stretched import stretched_novelty
@@ -328,7 +329,7 @@ def _global(
         # Nothing to compare a new piece with yet: the first primitive is the first
         # piece, cut where the model evidence is largest (Step 3 of the paper).
         end = _evidence_end(matcher, nodes, 0, params, options)
-        sources[learn(Piece(0, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3))))] = (0, end)
+        sources[learn(new_piece(0, end, matcher.y.shape[1]))] = (0, end)
     mean_duration = float(np.mean([p.duration for p in matcher.primitives]))
     costs = cut_costs(matcher.velocity, nodes, params.dt, mean_duration)
     learned = 0
@@ -398,7 +399,7 @@ def _greedy(
         new = None
         if match is None and options.learn:
             end = _evidence_end(matcher, nodes, start, params, options)
-            new = Piece(start, end, NEW, 0.0, 0.0, np.zeros((matcher.y.shape[1], 3)))
+            new = new_piece(start, end, matcher.y.shape[1])
             runs_out = n - 1 - end < params.min_len - 1  # the last piece: it runs to the end
             found = partial(replace(new, end=n - 1)) if runs_out else None
             if found is not None:

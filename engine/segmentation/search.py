@@ -92,6 +92,12 @@ class Piece:
     phase0: float = 0.0
 
 
+def new_piece(start: int, end: int, n_dof: int, score: float = 0.0) -> Piece:
+    """A new piece ``y[start : end + 1]`` of a recording with ``n_dof`` DOF: no primitive,
+    no fit yet (``theta`` zeros of shape (n_dof, 3))."""
+    return Piece(int(start), int(end), NEW, float(score), 0.0, np.zeros((n_dof, 3)))
+
+
 @dataclass(frozen=True)
 class SearchParams:
     """Window and objective of a search (lengths in samples, values in score-seconds)."""
@@ -235,7 +241,7 @@ def global_search(
             piece = best_piece(pm, e)
         else:
             sc = float(pm.best()[1][e])
-            piece = Piece(int(nodes[i]), int(nodes[j]), NEW, sc, 0.0, np.zeros((n_dof, 3)))
+            piece = new_piece(int(nodes[i]), int(nodes[j]), n_dof, sc)
         pieces.append(piece)
         j, state = i, prev_state
     pieces.reverse()

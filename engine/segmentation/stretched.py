@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from engine.matching.matcher import LibraryMatcher
 from engine.segmentation.cut_off import cut_off
 from engine.segmentation.explained import is_long
-from engine.segmentation.search import NEW, Piece, SearchParams, best_piece
+from engine.segmentation.search import NEW, Piece, SearchParams, best_piece, new_piece
 
 #: A stretched piece is proposed only where the mask explains less than this share of
 #: its samples; ``None`` turns the proposal off.
@@ -109,8 +109,7 @@ def best_split(
                 best_value, best_new = value, new
     if best_new is None:
         return None
-    n_dof = matcher.y.shape[1]
-    return Piece(best_new[0], best_new[1], NEW, 0.0, 0.0, np.zeros((n_dof, 3)))
+    return new_piece(best_new[0], best_new[1], matcher.y.shape[1])
 
 
 def well_fitted(matcher: LibraryMatcher, piece: Piece) -> bool:
