@@ -51,6 +51,15 @@ class PieceMatches:
     phase0: FloatArray
     level: FloatArray
 
+    def prior(self, calibration: FloatArray) -> FloatArray:
+        """What the duration and goal-offset priors took off each fit, in score-seconds
+        per second, shape (n_primitives, n_ends): ``level`` less ``score`` less half the
+        uncalibrated misfit (``misfit`` times the primitive's ``calibration``, one
+        factor per primitive, as the level counts it)."""
+        cal = np.asarray(calibration, dtype=float).reshape(-1, 1)
+        with np.errstate(invalid="ignore"):
+            return self.level - self.score - 0.5 * self.misfit * cal
+
     def best(self) -> tuple[NDArray[np.int64], FloatArray]:
         """Index of the best primitive per end and its score."""
         if self.score.shape[0] == 0:

@@ -162,9 +162,7 @@ def prior_cost(matcher: LibraryMatcher, piece: Piece) -> float:
     """What the duration and goal-offset priors take off ``piece``'s score, in
     score-seconds per second (its primitive's fit of ``y[start : end + 1]``)."""
     pm = matcher.match(int(piece.start), np.array([int(piece.end)]))
-    i = piece.primitive
-    raw_misfit = pm.misfit[i, 0] * float(matcher.calibration[i])  # as the level counts it
-    return float(pm.level[i, 0] - pm.score[i, 0] - 0.5 * raw_misfit)
+    return float(pm.prior(matcher.calibration)[piece.primitive, 0])
 
 
 def _plausible(matcher: LibraryMatcher, piece: Piece) -> bool:
