@@ -25,8 +25,9 @@ from engine.segmentation.explained import is_long
 from engine.segmentation.search import NEW, Piece, SearchParams, best_piece, new_piece
 
 #: A stretched piece is proposed only where the mask explains less than this share of
-#: its samples; ``None`` turns the proposal off.
-STRETCHED_SHARE: float | None = 0.25
+#: its samples; ``None`` turns the proposal off. Chosen on seeds 0-9 of Table 2, checked
+#: on 10-35, LASA, coffee and the real demonstrations (docs/decisions.md, stretched.py).
+STRETCHED_SHARE: float | None = 0.5
 #: The side kept by the library must fit with a calibrated misfit below this.
 KEPT_MISFIT = 0.5
 

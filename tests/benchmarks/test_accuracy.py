@@ -31,7 +31,7 @@ MEASURED: dict[tuple[str, str], tuple[int, float, float]] = {
     ("paper", "DMP complete (learn off)"): (60, 100.0, 100.0),
     ("paper", "DMP incomplete"): (57, 100.0, 99.3),
     ("coarticulated", "DMP complete (learn off)"): (54, 98.0, 98.7),
-    ("coarticulated", "DMP incomplete"): (39, 93.0, 90.0),
+    ("coarticulated", "DMP incomplete"): (40, 93.7, 91.3),
 }
 #: Primitives learned on the complete library with learning on (false novelty), measured:
 #: 1 paper-style + 1 co-articulated.

@@ -38,6 +38,16 @@ def test_a_movement_under_a_stretched_piece_is_learned(seed, k, missing, monkeyp
     assert _run(seed, k, missing) == (False, 0)
 
 
+def test_a_stretched_piece_with_a_third_explained_is_split(monkeypatch):
+    """Seed 25, sequence 8 (no constant was chosen on it): ``squiggle-h`` stretched over
+    the missing ``line`` and the ``squiggle-long`` after it has 30 % of its samples
+    explained. At a share of 0.25 it is kept and nothing is learned; at 0.5 the line is
+    learned and the sequence comes out right."""
+    assert _run(25, 8, "line") == (True, 1)
+    monkeypatch.setattr(stretched, "STRETCHED_SHARE", 0.25)
+    assert _run(25, 8, "line") == (False, 0)
+
+
 def test_nothing_is_proposed_without_a_long_unexplained_piece(drawing_library):
     """Pieces of ordinary length, or long ones the mask explains, propose nothing."""
     seq = build_sequences(1, 0, "coarticulated")[0]
