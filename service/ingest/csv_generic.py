@@ -198,11 +198,14 @@ def _times(
         _require_cells(t[:, 0], line_nos, names[time_col], time_col)
         return to_int_ns(t[:, 0] * ns_per_unit, f"time column {names[time_col]!r}")
     rate = float(options.rate or 0.0)
+    period_ns = 1e9 / rate
+    if not np.isfinite(period_ns):
+        raise MalformedFileError(f"rate={rate:g} Hz gives a sample period out of the time range")
     if frame_col is not None:
         f = block.values([frame_col], [names[frame_col]], decimal_comma=False)
         _require_cells(f[:, 0], line_nos, names[frame_col], frame_col)
-        return to_int_ns((f[:, 0] - f[0, 0]) * 1e9 / rate, f"frame column {names[frame_col]!r}")
-    return to_int_ns(np.arange(len(block)) * 1e9 / rate, "row index")
+        return to_int_ns((f[:, 0] - f[0, 0]) * period_ns, f"frame column {names[frame_col]!r}")
+    return to_int_ns(np.arange(len(block)) * period_ns, "row index")
 
 
 def _require_cells(col: NDArray[np.float64], line_nos: Sequence[int], name: str, idx: int) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import struct
+import warnings
 
 import numpy as np
 import pytest
@@ -107,6 +108,17 @@ def test_time_beyond_the_int64_range_is_refused() -> None:
     rows = np.column_stack([np.arange(20) * 1e11, np.arange(20.0)])
     with pytest.raises(MalformedFileError, match="out of range"):
         read_trajectory(csv_text(["t", "x"], rows).encode())
+
+
+@pytest.mark.parametrize("rate", [1e-300, 1e-308])
+def test_a_rate_too_low_for_the_timebase_is_refused_without_overflow(rate: float) -> None:
+    """No time column and a rate whose sample period overflows: an IngestError naming the
+    time range, and no RuntimeWarning on the way."""
+    data = csv_text(["x", "y"], np.column_stack([np.arange(20.0), np.arange(20.0)])).encode()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(MalformedFileError, match="out of the time range"):
+            read_trajectory(data, ReadOptions(rate=rate))
 
 
 def test_every_refusal_is_a_value_error() -> None:
