@@ -197,8 +197,8 @@ def _times(
         t = block.values([time_col], [names[time_col]])
         _require_cells(t[:, 0], line_nos, names[time_col], time_col)
         return to_int_ns(t[:, 0] * ns_per_unit, f"time column {names[time_col]!r}")
-    rate = float(options.rate or 0.0)
-    period_ns = 1e9 / rate
+    rate = float(options.rate)  # set: _frame_column refuses a table without time and rate
+    period_ns = 1e9 / rate if rate > 0 else np.inf
     if not np.isfinite(period_ns):
         raise MalformedFileError(f"rate={rate:g} Hz gives a sample period out of the time range")
     if frame_col is not None:
