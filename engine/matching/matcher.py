@@ -27,6 +27,7 @@ from engine.matching.scoring import (
     model_constants,
     tau_grid,
 )
+from engine.matching.under_way import refuse_at_stops, under_way
 from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
@@ -83,8 +84,9 @@ class LibraryMatcher:
         #: keep tables in the memo shared between runs (off for a one-off matcher)
         self.memo = memo
         self.learned_noise = learned_noise
-        #: per sample, whether the recording is under way: only a piece starting there may
-        #: start more than ``still_offset`` into a movement (``None``: every piece may)
+        #: per sample, whether the recording moves: only a piece starting there may start
+        #: more than ``still_offset`` into a movement, or be of a primitive seen only under
+        #: way (:mod:`engine.matching.under_way`; ends too). ``None``: no such rules
         self.moving = None if moving is None else np.asarray(moving, dtype=bool)
         self.still_offset = float(still_offset)
         #: score matches with the duration and goal-offset priors of each primitive
@@ -119,6 +121,8 @@ class LibraryMatcher:
         )
         self._rhythmic: set[int] = set()
         self.primitives: list[Primitive] = []
+        # per primitive: whether its demonstrations all start, and all end, under way
+        self._under_way: list[tuple[bool, bool]] = []
         self.phase_offsets = tuple(phase_offsets)
         # the rows of every primitive's bank: each tau at each phase offset
         self._row_taus = np.tile(self.taus, len(self.phase_offsets))
@@ -143,6 +147,7 @@ class LibraryMatcher:
         """
         prior = cached_prior(primitive) if self.use_priors else None
         self._priors.append(prior)
+        self._under_way.append(under_way(primitive))
         self._calibration = np.append(self._calibration, self._calibration_of(primitive))
         n_dof = primitive.n_dof
         if prior is None:
@@ -304,13 +309,14 @@ class LibraryMatcher:
                 )
         # primitives in library order (stacks hold them grouped by grid)
         if len(self._stacks) == 1:
-            return [sl[0] for sl in parts]  # one stack: already in library order
-        rank = np.argsort(np.asarray(order, dtype=np.int64), kind="stable")
-        out = []
-        for slot in parts:
-            fields = [np.concatenate([piece[k] for piece in slot])[rank] for k in range(7)]
-            out.append(tuple(fields))
-        return out
+            out = [sl[0] for sl in parts]  # one stack: already in library order
+        else:
+            rank = np.argsort(np.asarray(order, dtype=np.int64), kind="stable")
+            out = [
+                tuple(np.concatenate([piece[k] for piece in slot])[rank] for k in range(7))
+                for slot in parts
+            ]
+        return refuse_at_stops(out, starts, lengths, self._under_way[done:], self.moving)
 
     def _fit_discrete(
         self, stack: BankStack, starts: list[int], lengths: list[NDArray[np.int64]], p_from: int
@@ -358,8 +364,12 @@ class LibraryMatcher:
             f.prior[pos : pos + 1],
             self._calibration[[index]],
         )
+        fits = (f.score[pos : pos + 1], None, None, misfit, None, None, level)
+        score, _, _, misfit, _, _, level = refuse_at_stops(
+            [fits], [start], [lengths], self._under_way[index : index + 1], self.moving
+        )[0]
         return FitsView(
-            f.score[pos],
+            score[0],
             stack.taus[row],
             f.theta[pos],
             misfit[0],

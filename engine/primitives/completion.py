@@ -133,6 +133,6 @@ def learn_primitive(
     demos = (
         None
         if prim.demonstrations is None
-        else replace(prim.demonstrations, start_speeds=None, inner_stops=None)
+        else replace(prim.demonstrations, start_speeds=None, end_speeds=None, inner_stops=None)
     )
     return prim.with_(noise=n, template=np.asarray(y, dtype=float), demonstrations=demos)

@@ -20,6 +20,9 @@ FloatArray = NDArray[np.float64]
 #: Version of the dictionary layout written by :meth:`Primitive.to_dict` (2 adds
 #: ``demonstrations``; documents of version 1 still load, without it).
 PARAMETERS_VERSION = 2
+#: A demonstration whose first (last) sample moves at this share of its peak speed or
+#: more starts (ends) under way (:attr:`Demonstrations.start_speeds`).
+UNDER_WAY = 0.2
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,6 +59,12 @@ class Demonstrations:
         primitive, a document exported before it was kept); reported cuts then stay
         where the recording's speed puts them (see
         :func:`engine.segmentation.cut_prior.follow_starts`).
+    end_speeds : ndarray, shape (n_sources,), or None
+        The same at the last sample of each original demonstration (0 for one that ends
+        at rest). ``None`` when unknown. Where every demonstration starts (ends) at
+        :data:`UNDER_WAY` or more, the movement is only seen under way there
+        (:attr:`starts_under_way`, :attr:`ends_under_way`), and a piece that starts
+        (ends) at a full stop is not fitted to it (:mod:`engine.matching.under_way`).
     inner_stops : ndarray of int, shape (n_sources,), or None
         Full stops inside each original demonstration, away from its ends
         (:func:`engine.kinematics.inner_stops`): whether this movement pauses on its way.
@@ -71,6 +80,7 @@ class Demonstrations:
     held_out: FloatArray | None = None
     start_speeds: FloatArray | None = None
     inner_stops: NDArray[np.int64] | None = None
+    end_speeds: FloatArray | None = None
 
     def __post_init__(self) -> None:
         d = np.asarray(self.durations, dtype=float).reshape(-1)
@@ -102,13 +112,9 @@ class Demonstrations:
                     f"demonstrations.held_out must be {r.shape[0]} finite values >= 0"
                 )
             object.__setattr__(self, "held_out", h)
-        if self.start_speeds is not None:
-            v = np.asarray(self.start_speeds, dtype=float).reshape(-1)
-            if v.shape[0] < 1 or not np.all(np.isfinite(v)) or np.any(v < 0):
-                raise InvalidPrimitiveError(
-                    "demonstrations.start_speeds must be one or more finite values >= 0"
-                )
-            object.__setattr__(self, "start_speeds", v)
+        for attr in ("start_speeds", "end_speeds"):
+            if getattr(self, attr) is not None:
+                object.__setattr__(self, attr, _speeds(getattr(self, attr), attr))
         if self.inner_stops is not None:
             object.__setattr__(self, "inner_stops", _counts(self.inner_stops))
         for name, arr in (
@@ -139,6 +145,25 @@ class Demonstrations:
         return float(np.median(self.start_speeds))
 
     @property
+    def end_speed(self) -> float | None:
+        """The median of ``end_speeds``; ``None`` without them."""
+        if self.end_speeds is None:
+            return None
+        return float(np.median(self.end_speeds))
+
+    @property
+    def starts_under_way(self) -> bool:
+        """Whether every demonstration starts at :data:`UNDER_WAY` or more (``False``
+        without ``start_speeds``)."""
+        return self.start_speeds is not None and bool(np.min(self.start_speeds) >= UNDER_WAY)
+
+    @property
+    def ends_under_way(self) -> bool:
+        """Whether every demonstration ends at :data:`UNDER_WAY` or more (``False``
+        without ``end_speeds``)."""
+        return self.end_speeds is not None and bool(np.min(self.end_speeds) >= UNDER_WAY)
+
+    @property
     def pauses_inside(self) -> bool | None:
         """Whether most demonstrations stop on their way; ``None`` without ``inner_stops``."""
         if self.inner_stops is None:
@@ -161,6 +186,7 @@ class Demonstrations:
             "held_out": None if self.held_out is None else self.held_out.tolist(),
             "start_speeds": None if self.start_speeds is None else self.start_speeds.tolist(),
             "inner_stops": None if self.inner_stops is None else self.inner_stops.tolist(),
+            "end_speeds": None if self.end_speeds is None else self.end_speeds.tolist(),
         }
 
     @classmethod
@@ -187,7 +213,22 @@ class Demonstrations:
                 else np.asarray(doc["start_speeds"], dtype=float)
             ),
             inner_stops=doc.get("inner_stops"),
+            end_speeds=(
+                None
+                if doc.get("end_speeds") is None
+                else np.asarray(doc["end_speeds"], dtype=float)
+            ),
         )
+
+
+def _speeds(value: Any, field: str) -> FloatArray:
+    """``value`` as speed shares, shape (n,); raises :class:`InvalidPrimitiveError`."""
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape[0] < 1 or not np.all(np.isfinite(v)) or np.any(v < 0):
+        raise InvalidPrimitiveError(
+            f"demonstrations.{field} must be one or more finite values >= 0"
+        )
+    return v
 
 
 def _counts(value: Any) -> NDArray[np.int64]:

@@ -111,11 +111,30 @@ def start_speeds(demonstrations: Sequence[FloatArray], dt: float) -> FloatArray:
     return np.asarray(out)
 
 
-def _with_sources(primitive: Primitive, speeds: FloatArray, stops: NDArray[np.int64]) -> Primitive:
-    """``primitive`` with what its original demonstrations showed: start speeds and stops."""
+def end_speeds(demonstrations: Sequence[FloatArray], dt: float) -> FloatArray:
+    """How fast each demonstration still moves at its last sample, over its peak speed:
+    :func:`start_speeds` of the demonstrations played backwards.
+
+    Returns
+    -------
+    ndarray, shape (n_demos,)
+    """
+    return start_speeds([np.asarray(d, dtype=float)[::-1] for d in demonstrations], dt)
+
+
+def _with_sources(
+    primitive: Primitive, demonstrations: Sequence[FloatArray], dt: float
+) -> Primitive:
+    """``primitive`` with what its original demonstrations showed: start and end speeds
+    and stops."""
     if primitive.demonstrations is None:
         return primitive
-    demos = replace(primitive.demonstrations, start_speeds=speeds, inner_stops=stops)
+    demos = replace(
+        primitive.demonstrations,
+        start_speeds=start_speeds(demonstrations, dt),
+        end_speeds=end_speeds(demonstrations, dt),
+        inner_stops=np.array([inner_stops(d, dt) for d in demonstrations], dtype=np.int64),
+    )
     return primitive.with_(demonstrations=demos)
 
 
@@ -199,8 +218,7 @@ def train_primitive(
         raise InvalidTrajectoryError(
             f"kind must be 'auto', 'discrete', 'rhythmic' or 'units', got {kind!r}"
         )
-    starts = start_speeds(demos, dt)
-    stops = np.array([inner_stops(d, dt) for d in demos], dtype=np.int64)
+    originals = list(demos)
     repetitions = None
     units = split_repeated(demos, dt) if kind != "discrete" else None
     if units is None and kind in ("rhythmic", "units"):
@@ -210,7 +228,7 @@ def train_primitive(
             rhythmic = _train_rhythmic(
                 demos, dt, name=name, key=key, origin=origin, template_index=template_index
             )
-            return _with_sources(rhythmic, starts, stops)
+            return _with_sources(rhythmic, originals, dt)
         except InvalidTrajectoryError:
             if kind == "rhythmic":
                 raise
@@ -258,7 +276,7 @@ def train_primitive(
     if held is not None:
         stats = replace(stats, held_out=np.sqrt(held))
     prim = prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats)
-    return _with_sources(prim, starts, stops)
+    return _with_sources(prim, originals, dt)
 
 
 def _train_rhythmic(

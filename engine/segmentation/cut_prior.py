@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.kinematics import STOP_RATIO, STOP_WINDOW, ratio_at, speed_and_peak, speed_ratio
+from engine.primitives.primitive import UNDER_WAY
 
 FloatArray = NDArray[np.float64]
 
@@ -64,7 +65,7 @@ STOP_LENGTH = 0.03
 INTERIOR_EDGE = 0.25
 #: A primitive whose demonstrations start at a median speed below this share of their
 #: peak starts at rest: cuts before it stay (:func:`follow_starts`).
-START_SPEED_MIN = 0.2
+START_SPEED_MIN = UNDER_WAY
 #: Farthest a cut moves forward to a primitive's demonstrated start speed, in seconds.
 START_REACH = 1.0
 

@@ -47,11 +47,14 @@ LOCAL_WINDOW: float | None = 0.4
 #: this many times its primitive's median demonstrated duration (0: every piece).
 LONG_RATIO = 1.4
 #: A library piece whose priors (:mod:`engine.matching.priors`) cost more than this,
-#: in score-seconds per second, explains none of its samples: its fit needs a duration
-#: or goal offsets its demonstrations never showed (a mirrored reach fitted the
-#: carrot retract within the noise); ``None``: the misfit alone decides. A typical
-#: instance costs 0.5 (:func:`engine.segmentation.search.typical_prior_cost`).
-PRIOR_LIMIT: float | None = 2.0
+#: in score-seconds over the whole piece (the negative log prior of its fitted duration
+#: and goal offsets, whatever the piece's length), explains none of its samples: its fit
+#: needs a duration or goal offsets its demonstrations never showed (a mirrored reach
+#: fitted the carrot retract within the noise); ``None``: the misfit alone decides. A
+#: typical instance costs 0.5 (:func:`engine.segmentation.search.typical_prior_cost`);
+#: 3.0 is a root-mean-square ``z`` of about 2.4 over the goal offsets. Chosen on the real
+#: demonstrations, checked on Table 2, LASA and coffee (docs/decisions.md, explained.py).
+PRIOR_LIMIT: float | None = 3.0
 #: In a long piece, the noise at each sample is taken at the extent of the recording
 #: within this share of the primitive's median demonstrated duration around it (``None``:
 #: at the whole piece's extent). A primitive learned in a run keeps the piece's extent:
@@ -159,10 +162,12 @@ def explained_samples(
 
 
 def prior_cost(matcher: LibraryMatcher, piece: Piece) -> float:
-    """What the duration and goal-offset priors take off ``piece``'s score, in
-    score-seconds per second (its primitive's fit of ``y[start : end + 1]``)."""
+    """What the duration and goal-offset priors take off ``piece``'s value, in
+    score-seconds over the piece (its primitive's fit of ``y[start : end + 1]``: the
+    cost per second times the piece's duration)."""
     pm = matcher.match(int(piece.start), np.array([int(piece.end)]))
-    return float(pm.prior(matcher.calibration)[piece.primitive, 0])
+    per_second = float(pm.prior(matcher.calibration)[piece.primitive, 0])
+    return per_second * (piece.end - piece.start) * matcher.dt
 
 
 def _plausible(matcher: LibraryMatcher, piece: Piece) -> bool:

@@ -265,9 +265,11 @@ def new_level(
     A piece's score is its level less half its misfit (less its priors); a new piece
     scores ``level + params.threshold`` per second. The level is that of the primitive
     that fits the piece best, with its calibrated misfit at the threshold (the level
-    leaves out what the priors cost the primitive); where no primitive may explain the
-    piece at all, the level of the noise a learned primitive gets (the library's
-    median). ``pm`` are the matches from ``start`` to ``ends``.
+    leaves out what the priors cost the primitive); where every fit was refused, but
+    not before it was made (:mod:`engine.matching.under_way`), the highest level of
+    them; where no primitive may explain the piece at all, the level of the noise a
+    learned primitive gets (the library's median). ``pm`` are the matches from
+    ``start`` to ``ends``.
 
     Returns
     -------
@@ -277,7 +279,9 @@ def new_level(
     eff = np.maximum(ext, NEW_MIN_EXTENT * matcher.scale) / matcher.scale
     noise = params.new_noise if params.new_noise is not None else DEFAULT_NEW_NOISE
     median = -0.5 * np.mean(np.log(2 * np.pi * np.asarray(noise))) - np.log(eff)
-    m, _ = pm.best()
+    m, best = pm.best()
+    if pm.level.shape[0] and not np.all(np.isfinite(best)):
+        m = np.where(np.isfinite(best), m, np.argmax(pm.level, axis=0))
     level = pm.level[m, np.arange(ends.shape[0])] + params.threshold * (
         matcher.calibration[m] - 1.0
     )

@@ -145,6 +145,13 @@ class DemonstrationsSummary(BaseModel):
         "speed (0: they start at rest); cuts before this primitive move to where the "
         "recording reaches it. Null for a learned primitive or an older document",
     )
+    end_speed: float | None = Field(
+        default=None,
+        description="Median speed at the demonstrations' last sample over their peak "
+        "speed (0: they end at rest). A rhythmic primitive whose demonstrations all start "
+        "(end) at 0.2 or more explains no piece that starts (ends) at a full stop. Null "
+        "for a learned primitive or an older document",
+    )
     pauses_inside: bool | None = Field(
         default=None,
         description="Whether most demonstrations stop on their way (a full stop with "
@@ -175,6 +182,7 @@ class PrimitivePublic(BaseModel):
                         "residual": [0.012, 0.015],
                         "held_out": [0.02, 0.022],
                         "start_speed": 0.01,
+                        "end_speed": 0.02,
                         "pauses_inside": False,
                     },
                     "created_at": "2025-01-01T12:00:00.000000Z",

@@ -35,6 +35,7 @@ from benchmarks.real_metrics import (
     score_recording,
 )
 from engine import Segment
+from engine.matching import matcher
 from engine.segmentation import explained, search
 
 
@@ -247,6 +248,7 @@ def test_one_wiping_fold_with_learning_off_reports_every_field(tmp_path: Path) -
 
 
 _CARROT = missing_reason(data_dir(), ["carrot"])
+_WIPING = missing_reason(data_dir(), ["wiping"])
 #: Floors of the carrot task with learning off, measured at 36/36 labels and 19/24 cuts
 #: within 0.2 s (``python -m benchmarks.real --tasks carrot --rows learn-off``): set a
 #: cut under so that only a real loss fails. Cuts sat at 14/24 before they followed the
@@ -267,11 +269,11 @@ def test_carrot_with_learning_off_keeps_its_labels_and_cuts(tmp_path: Path) -> N
     assert row["cuts_correct"] >= CARROT_CUTS_MIN
 
 
-def _carrot_at_default(name: str, removed: str | None = None) -> list[str]:
-    """Labels of the merged spans of carrot recording ``name``, segmented with the
-    library of its fold (trained on the other sessions; without the primitive
+def _at_default(task_name: str, name: str, removed: str | None = None) -> list[str]:
+    """Labels of the merged spans of recording ``name`` of a task, segmented with the
+    library of its fold (trained on the other recordings; without the primitive
     ``removed``) and learning on."""
-    task = load_task("carrot", data_dir())
+    task = load_task(task_name, data_dir())
     recs = [resample(r, ENGINE_DT_S) for r in task.recordings]
     idx = [r.name for r in recs].index(name)
     fold = next(f for f, ids in enumerate(task.folds) if idx in ids)
@@ -279,6 +281,10 @@ def _carrot_at_default(name: str, removed: str | None = None) -> list[str]:
     library = [p for p in library if p.name != removed]
     result = engine.segment(recs[idx].positions, recs[idx].dt, library, engine.SegmentOptions())
     return [s.label for s in merge_spans(real.spans_of(result.segments, recs[idx].dt))]
+
+
+def _carrot_at_default(name: str, removed: str | None = None) -> list[str]:
+    return _at_default("carrot", name, removed)
 
 
 @pytest.mark.skipif(_CARROT is not None, reason=f"real demonstrations absent: {_CARROT}")
@@ -309,3 +315,13 @@ def test_a_retract_is_not_explained_by_the_reach_mirrored(monkeypatch) -> None:
     assert _carrot_at_default("carrot-05", removed="retract")[-1].startswith("new")
     monkeypatch.setattr(explained, "PRIOR_LIMIT", None)
     assert _carrot_at_default("carrot-05", removed="retract")[-1] == "reach"
+
+
+@pytest.mark.skipif(_WIPING is not None, reason=f"real demonstrations absent: {_WIPING}")
+def test_an_approach_from_rest_is_not_taken_by_circles_seen_only_under_way(monkeypatch) -> None:
+    """wiping-2 without the approach primitive: the wiping circles, a limit cycle whose
+    demonstrations all start and end at speed, fitted the approach from the rest at the
+    recording's start; refused there, the approach is learned."""
+    assert _at_default("wiping", "wiping-2", removed="approach")[0].startswith("new")
+    monkeypatch.setattr(matcher, "under_way", lambda primitive: (False, False))
+    assert _at_default("wiping", "wiping-2", removed="approach")[0] == "wipe"

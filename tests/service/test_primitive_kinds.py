@@ -56,6 +56,9 @@ async def test_a_trained_primitive_shows_its_kind_and_demonstrations(
     # lines from rest to rest: no pause on the way, counted per demonstration
     assert body["parameters"]["demonstrations"]["inner_stops"] == [0, 0, 0]
     assert summary["pauses_inside"] is False
+    # from rest to rest: start and end speeds near 0, one per demonstration in the document
+    assert len(body["parameters"]["demonstrations"]["end_speeds"]) == 3
+    assert summary["start_speed"] < 0.2 and summary["end_speed"] < 0.2
     listed = (await library.get("/libraries/a/primitives")).json()["items"]
     assert listed[0]["kind"] == "discrete" and listed[0]["demonstrations"] == summary
 

@@ -83,6 +83,7 @@ def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary 
         residual=[float(r) for r in demos.get("residual", [])],
         held_out=None if held_out is None else [float(h) for h in held_out],
         start_speed=None if record is None else record.start_speed,
+        end_speed=None if record is None else record.end_speed,
         pauses_inside=None if record is None else record.pauses_inside,
     )
 
