@@ -121,8 +121,7 @@ class LibraryMatcher:
         )
         self._rhythmic: set[int] = set()
         self.primitives: list[Primitive] = []
-        # per primitive: whether its demonstrations all start, and all end, under way
-        self._under_way: list[tuple[bool, bool]] = []
+        self._under_way: list[tuple[bool, bool]] = []  # per primitive: under_way()
         self.phase_offsets = tuple(phase_offsets)
         # the rows of every primitive's bank: each tau at each phase offset
         self._row_taus = np.tile(self.taus, len(self.phase_offsets))
