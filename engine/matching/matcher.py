@@ -84,9 +84,8 @@ class LibraryMatcher:
         #: keep tables in the memo shared between runs (off for a one-off matcher)
         self.memo = memo
         self.learned_noise = learned_noise
-        #: per sample, whether the recording moves: only a piece starting there may start
-        #: more than ``still_offset`` into a movement, or be of a primitive seen only under
-        #: way (:mod:`engine.matching.under_way`; ends too). ``None``: no such rules
+        #: per sample, whether the recording is under way: only a piece starting there may
+        #: start more than ``still_offset`` into a movement (``None``: every piece may)
         self.moving = None if moving is None else np.asarray(moving, dtype=bool)
         self.still_offset = float(still_offset)
         #: score matches with the duration and goal-offset priors of each primitive
@@ -315,7 +314,7 @@ class LibraryMatcher:
                 tuple(np.concatenate([piece[k] for piece in slot])[rank] for k in range(7))
                 for slot in parts
             ]
-        return refuse_at_stops(out, starts, lengths, self._under_way[done:], self.moving)
+        return refuse_at_stops(out, starts, lengths, self._under_way[done:], self.velocity)
 
     def _fit_discrete(
         self, stack: BankStack, starts: list[int], lengths: list[NDArray[np.int64]], p_from: int
@@ -365,7 +364,7 @@ class LibraryMatcher:
         )
         fits = (f.score[pos : pos + 1], None, None, misfit, None, None, level)
         score, _, _, misfit, _, _, level = refuse_at_stops(
-            [fits], [start], [lengths], self._under_way[index : index + 1], self.moving
+            [fits], [start], [lengths], self._under_way[index : index + 1], self.velocity
         )[0]
         return FitsView(
             score[0],

@@ -1,4 +1,4 @@
-"""Rhythmic movements their demonstrations show only under way: no piece at a full stop.
+"""Rhythmic movements their demonstrations show only under way: no piece from or to rest.
 
 A primitive records how fast each of its demonstrations still moved at its first and
 last sample, as shares of its peak speed (:attr:`engine.Demonstrations.start_speeds`,
@@ -7,9 +7,12 @@ never stops. Where every demonstration of one starts at
 :data:`engine.primitives.primitive.UNDER_WAY` of its peak speed or faster
 (:attr:`~engine.Demonstrations.starts_under_way`), the cycles were entered at speed (the
 wiping circles begin as the approach reaches the surface), and a piece of the recording
-that starts at a full stop is not a piece of them; likewise at the end. Without the
-rule the circles took the approach from rest at the start of a recording, or the retract
-to rest at its end, once that phase's own primitive was removed from the library.
+that starts at rest, slower than :data:`REST_SHARE` of the piece's own peak speed (the
+measure of the demonstrations' speeds), is not a piece of them; likewise at the end.
+Without the rule the circles took the approach from rest at the start of a recording,
+or the retract to rest at its end, once that phase's own primitive was removed from the
+library. (A full stop by the recording's local speed ratio misses a slow end: a retract
+that decelerates over more than the ratio's window is never below it.)
 
 A rhythmic primitive whose demonstrations start from rest (grating strokes that begin at
 a pause) keeps every piece; so do discrete primitives, whose demonstrations a person may
@@ -25,9 +28,14 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from engine.kinematics import STOP_RATIO
 from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
+
+#: A piece starts (ends) at rest where its speed there is below this share of its peak
+#: speed (the share a full stop has of the speed around it, :data:`STOP_RATIO`).
+REST_SHARE = STOP_RATIO
 
 
 def under_way(primitive: Primitive) -> tuple[bool, bool]:
@@ -42,55 +50,26 @@ def under_way(primitive: Primitive) -> tuple[bool, bool]:
 def refused(
     starts_under_way: bool,
     ends_under_way: bool,
-    start_moving: bool,
-    ends_moving: NDArray[np.bool_],
+    speed: FloatArray,
+    start: int,
+    ends: NDArray[np.int64],
 ) -> NDArray[np.bool_]:
-    """Which pieces from one start a primitive may not explain, shape (n_ends,).
+    """Which pieces ``speed[start : e + 1]`` (one per ``e`` of ``ends``) a primitive may
+    not explain, shape (n_ends,).
 
-    ``start_moving``: whether the recording moves at the pieces' first sample;
-    ``ends_moving``: at each piece's last sample.
+    A piece starts (ends) at rest where its speed there is below :data:`REST_SHARE` of
+    its own peak speed, the measure its demonstrations' start and end speeds use.
     """
-    out = np.zeros(np.shape(ends_moving), dtype=bool)
-    if starts_under_way and not start_moving:
-        out[:] = True
+    ends = np.asarray(ends, dtype=np.int64)
+    out = np.zeros(ends.shape[0], dtype=bool)
+    if not (starts_under_way or ends_under_way) or ends.shape[0] == 0:
+        return out
+    peak = np.maximum.accumulate(speed[start : int(ends.max()) + 1])[ends - start]
+    if starts_under_way:
+        out |= speed[start] < REST_SHARE * peak
     if ends_under_way:
-        out |= ~np.asarray(ends_moving, dtype=bool)
+        out |= speed[ends] < REST_SHARE * peak
     return out
-
-
-def refuse_stops(
-    fits: tuple[FloatArray, ...],
-    flags: Sequence[tuple[int, bool, bool]],
-    start_moving: bool,
-    ends_moving: NDArray[np.bool_],
-) -> tuple[FloatArray, ...]:
-    """``fits`` of pieces from one start with the refused ones scored ``-inf``.
-
-    Parameters
-    ----------
-    fits : tuple of ndarray
-        Score, tau, theta, misfit, phase0, prior and level, each with the primitives
-        first, shape (n_primitives, n_ends[, ...]) (the matcher's fits of one start).
-    flags : sequence of (row, starts_under_way, ends_under_way)
-        The rows of ``fits`` whose primitives are only seen under way.
-
-    Returns
-    -------
-    tuple of ndarray
-        ``fits`` itself where nothing is refused; else with score ``-inf`` and misfit
-        ``inf`` at the refused pieces (copies: the input is not changed). The level,
-        the noise the primitive's model has on the piece, stays: a new piece there is
-        still valued at it (:func:`engine.segmentation.search.new_level`).
-    """
-    masks = [(row, refused(s, e, start_moving, ends_moving)) for row, s, e in flags]
-    masks = [(row, m) for row, m in masks if np.any(m)]
-    if not masks:
-        return fits
-    score, misfit = fits[0].copy(), fits[3].copy()
-    for row, m in masks:
-        score[row, m] = -np.inf
-        misfit[row, m] = np.inf
-    return (score, fits[1], fits[2], misfit, *fits[4:])
 
 
 def refuse_at_stops(
@@ -98,17 +77,42 @@ def refuse_at_stops(
     starts: Sequence[int],
     lengths: Sequence[NDArray[np.int64]],
     under: Sequence[tuple[bool, bool]],
-    moving: NDArray[np.bool_] | None,
+    velocity: FloatArray,
 ) -> list[tuple[FloatArray, ...]]:
-    """:func:`refuse_stops` for the fits of pieces ``y[a : a + h]`` per start ``a``.
+    """The fits of pieces ``y[a : a + h]`` per start ``a`` without the refused ones.
 
-    ``under`` holds :func:`under_way` of the primitive of each row of the fits;
-    ``moving``, per sample, whether the recording moves (``None``: nothing refused).
+    Parameters
+    ----------
+    fits : list of tuple of ndarray
+        Per start: score, tau, theta, misfit, phase0, prior and level, each with the
+        primitives first, shape (n_primitives, n_ends[, ...]).
+    under : sequence of (bool, bool)
+        :func:`under_way` of the primitive of each row of the fits.
+    velocity : ndarray, shape (n_samples, n_dof)
+        The recording's velocity.
+
+    Returns
+    -------
+    list of tuple of ndarray
+        Each fit itself where nothing is refused; else with score ``-inf`` and misfit
+        ``inf`` at the refused pieces (copies: the input is not changed). The level, the
+        noise the primitive's model has on the piece, stays: a new piece there is still
+        valued at it (:func:`engine.segmentation.search.new_level`).
     """
     flags = [(row, s, e) for row, (s, e) in enumerate(under) if s or e]
-    if moving is None or not flags:
+    if not flags:
         return fits
-    return [
-        refuse_stops(f, flags, bool(moving[a]), moving[a + np.asarray(h, dtype=np.int64) - 1])
-        for a, h, f in zip(starts, lengths, fits, strict=True)
-    ]
+    speed = np.linalg.norm(velocity, axis=1)
+    out = []
+    for a, h, f in zip(starts, lengths, fits, strict=True):
+        ends = a + np.asarray(h, dtype=np.int64) - 1
+        masks = [(row, refused(s, e, speed, a, ends)) for row, s, e in flags]
+        masks = [(row, m) for row, m in masks if np.any(m)]
+        if masks:
+            score, misfit = f[0].copy(), f[3].copy()
+            for row, m in masks:
+                score[row, m] = -np.inf
+                misfit[row, m] = np.inf
+            f = (score, f[1], f[2], misfit, *f[4:])
+        out.append(f)
+    return out

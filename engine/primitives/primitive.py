@@ -64,7 +64,8 @@ class Demonstrations:
         at rest). ``None`` when unknown. Where every demonstration starts (ends) at
         :data:`UNDER_WAY` or more, the movement is only seen under way there
         (:attr:`starts_under_way`, :attr:`ends_under_way`), and a piece that starts
-        (ends) at a full stop is not fitted to it (:mod:`engine.matching.under_way`).
+        (ends) at rest is not fitted to it where it is rhythmic
+        (:mod:`engine.matching.under_way`).
     inner_stops : ndarray of int, shape (n_sources,), or None
         Full stops inside each original demonstration, away from its ends
         (:func:`engine.kinematics.inner_stops`): whether this movement pauses on its way.

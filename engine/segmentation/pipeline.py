@@ -272,6 +272,7 @@ def library_matcher(
     # movements, the greedy rule has no such brake.
     offsets = PHASE_OFFSETS if options.search == "global" else (0.0,)
     ruled = OFFSETS_ONLY_MOVING and len(offsets) > 1
+    moving = ~stopped_at(velocity, np.arange(y.shape[0]), dt) if ruled else None
     matcher = LibraryMatcher(
         y,
         dt,
@@ -282,8 +283,8 @@ def library_matcher(
         durations=window.durations,
         phase_offsets=offsets,
         velocity=velocity,
-        moving=~stopped_at(velocity, np.arange(y.shape[0]), dt),
-        still_offset=STILL_OFFSET if ruled else np.inf,
+        moving=moving,
+        still_offset=STILL_OFFSET,
         lock_misfit=LOCK_MISFIT if library else None,
     )
     matcher.extend(library)

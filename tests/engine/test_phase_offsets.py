@@ -80,4 +80,4 @@ def test_greedy_search_has_no_offsets_to_rule(drawing_library, wave_after_rest):
     m = pipeline.library_matcher(
         wave_after_rest, DT, drawing_library, SegmentOptions(search="greedy")
     )
-    assert m.phase_offsets == (0.0,) and m.still_offset == float("inf")
+    assert m.moving is None and m.phase_offsets == (0.0,)

@@ -1,4 +1,4 @@
-"""Rhythmic primitives seen only under way explain no piece that starts or ends at a stop."""
+"""Rhythmic primitives seen only under way explain no piece that starts or ends at rest."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from engine.matching.under_way import refused, under_way
 from engine.primitives.primitive import UNDER_WAY
 from engine.primitives.training import end_speeds
 from engine.segmentation import pipeline
+from engine.segmentation.cut_prior import stopped_at
 from engine.segmentation.search import SearchParams, new_level
 
 DT = 0.01
@@ -72,7 +73,7 @@ def test_a_demonstration_that_ends_at_speed_measures_its_end_speed(wiping):
     assert end_speeds([reach], DT)[0] < UNDER_WAY
 
 
-def test_a_piece_from_a_stop_is_refused_to_circles_seen_only_under_way(wiping):
+def test_a_piece_from_rest_is_refused_to_circles_seen_only_under_way(wiping):
     y, inside_first, inside_last = _still_then_circles()
     m = _matcher(y, [wiping])
     ends = np.array([inside_last - 100, inside_last])
@@ -87,7 +88,7 @@ def test_a_piece_from_a_stop_is_refused_to_circles_seen_only_under_way(wiping):
     assert np.all(np.isfinite(m.match_one(0, inside_first, ends).score))
 
 
-def test_circles_demonstrated_from_rest_keep_pieces_that_start_at_a_stop():
+def test_circles_demonstrated_from_rest_keep_pieces_that_start_at_rest():
     demos = [_from_rest(k, seed=i) for i, k in enumerate((3.0, 4.0, 5.0))]
     grating = engine.train_primitive(demos, DT, name="grate", kind="rhythmic")
     assert not grating.demonstrations.starts_under_way
@@ -95,7 +96,6 @@ def test_circles_demonstrated_from_rest_keep_pieces_that_start_at_a_stop():
     circling = _from_rest(4.0, seed=9)
     y = np.vstack([np.repeat(circling[:1], 50, axis=0), circling])
     m = _matcher(y, [grating])
-    assert not m.moving[STILL_BEFORE]
     assert np.isfinite(m.match(STILL_BEFORE, np.array([y.shape[0] - 1])).score[0, 0])
 
 
@@ -107,12 +107,15 @@ def test_a_discrete_primitive_cut_under_way_is_not_ruled():
     assert under_way(cut) == (False, False)
 
 
-def test_refused_pieces_follow_the_stops():
-    moving = np.array([True, False, True])
-    assert refused(True, False, False, moving).tolist() == [True, True, True]
-    assert refused(True, False, True, moving).tolist() == [False, False, False]
-    assert refused(False, True, True, moving).tolist() == [False, True, False]
-    assert refused(False, False, False, moving).tolist() == [False, False, False]
+def test_a_piece_is_refused_where_it_is_slower_than_a_tenth_of_its_own_peak():
+    speed = np.array([0.05, 1.0, 2.0, 0.1, 0.3, 1.0])
+    ends = np.array([2, 3, 4])
+    # from sample 0: 0.05 against a peak of 1 or 2, at rest; a start that is not ruled
+    assert refused(True, False, speed, 0, ends).tolist() == [True, True, True]
+    assert refused(False, False, speed, 0, ends).tolist() == [False, False, False]
+    # from sample 1 (under way): the end at 0.1 of a peak of 2 is at rest, 0.3 is not
+    assert refused(True, True, speed, 1, ends).tolist() == [False, True, False]
+    assert refused(True, False, speed, 1, ends).tolist() == [False, False, False]
 
 
 def test_a_new_piece_where_every_fit_is_refused_is_valued_at_the_refused_level(wiping):
@@ -148,3 +151,18 @@ def test_the_scale_of_the_recording_does_not_change_the_rule(wiping):
     m = _matcher(10.0 * y, [wiping])
     assert not np.isfinite(m.match(STILL_BEFORE, np.array([inside_last])).score[0, 0])
     assert np.isfinite(m.match(inside_first, np.array([inside_last])).score[0, 0])
+
+
+def test_a_slow_end_is_at_rest_though_the_local_speed_ratio_calls_it_moving(wiping):
+    """Circles that slow down to 3 % of their speed over 1.5 s, as a retract decelerates:
+    the last sample moves at more than a tenth of the speed within 0.3 s of it (no
+    full stop by the local ratio), but at far less than a tenth of the piece's peak."""
+    n = 601
+    rate = np.concatenate([np.ones(n - 150), np.linspace(1.0, 0.03, 150)])
+    phase = 2 * np.pi * np.cumsum(rate) * DT / PERIOD
+    y = np.column_stack([0.08 * np.cos(phase), 0.06 * np.sin(phase), 0.04 * np.cos(phase)])
+    m = _matcher(y, [wiping])
+    last = np.array([n - 1])
+    assert not stopped_at(m.velocity, last, DT)[0]
+    assert not np.isfinite(m.match(100, last).score[0, 0])
+    assert np.isfinite(m.match(100, np.array([n - 200])).score[0, 0])
