@@ -27,7 +27,7 @@ from engine.matching.scoring import (
     model_constants,
     tau_grid,
 )
-from engine.matching.under_way import refuse_at_stops, under_way
+from engine.matching.under_way import refuse_at_rest, under_way
 from engine.primitives.primitive import Primitive
 
 FloatArray = NDArray[np.float64]
@@ -103,6 +103,7 @@ class LibraryMatcher:
         #: observed velocity per sample (the prior mean of a piece's start velocity):
         #: ``velocity`` if given, else :func:`engine.kinematics.smoothed_velocity` of ``y``
         self.velocity = smoothed_velocity(y, dt) if velocity is None else velocity
+        self.speed = np.linalg.norm(self.velocity, axis=1)  # per sample (under_way.py)
         self.y = y
         self.dt = dt
         self.scale = scale
@@ -314,7 +315,7 @@ class LibraryMatcher:
                 tuple(np.concatenate([piece[k] for piece in slot])[rank] for k in range(7))
                 for slot in parts
             ]
-        return refuse_at_stops(out, starts, lengths, self._under_way[done:], self.velocity)
+        return refuse_at_rest(out, starts, lengths, self._under_way[done:], self.speed)
 
     def _fit_discrete(
         self, stack: BankStack, starts: list[int], lengths: list[NDArray[np.int64]], p_from: int
@@ -363,8 +364,8 @@ class LibraryMatcher:
             self._calibration[[index]],
         )
         fits = (f.score[pos : pos + 1], None, None, misfit, None, None, level)
-        score, _, _, misfit, _, _, level = refuse_at_stops(
-            [fits], [start], [lengths], self._under_way[index : index + 1], self.velocity
+        score, _, _, misfit, _, _, level = refuse_at_rest(
+            [fits], [start], [lengths], self._under_way[index : index + 1], self.speed
         )[0]
         return FitsView(
             score[0],

@@ -72,12 +72,12 @@ def refused(
     return out
 
 
-def refuse_at_stops(
+def refuse_at_rest(
     fits: list[tuple[FloatArray, ...]],
     starts: Sequence[int],
     lengths: Sequence[NDArray[np.int64]],
     under: Sequence[tuple[bool, bool]],
-    velocity: FloatArray,
+    speed: FloatArray,
 ) -> list[tuple[FloatArray, ...]]:
     """The fits of pieces ``y[a : a + h]`` per start ``a`` without the refused ones.
 
@@ -88,8 +88,8 @@ def refuse_at_stops(
         primitives first, shape (n_primitives, n_ends[, ...]).
     under : sequence of (bool, bool)
         :func:`under_way` of the primitive of each row of the fits.
-    velocity : ndarray, shape (n_samples, n_dof)
-        The recording's velocity.
+    speed : ndarray, shape (n_samples,)
+        The recording's speed.
 
     Returns
     -------
@@ -102,7 +102,6 @@ def refuse_at_stops(
     flags = [(row, s, e) for row, (s, e) in enumerate(under) if s or e]
     if not flags:
         return fits
-    speed = np.linalg.norm(velocity, axis=1)
     out = []
     for a, h, f in zip(starts, lengths, fits, strict=True):
         ends = a + np.asarray(h, dtype=np.int64) - 1
