@@ -208,17 +208,9 @@ class Demonstrations:
             held_out=(
                 None if doc.get("held_out") is None else np.asarray(doc["held_out"], dtype=float)
             ),
-            start_speeds=(
-                None
-                if doc.get("start_speeds") is None
-                else np.asarray(doc["start_speeds"], dtype=float)
-            ),
+            start_speeds=doc.get("start_speeds"),  # checked and converted on creation
             inner_stops=doc.get("inner_stops"),
-            end_speeds=(
-                None
-                if doc.get("end_speeds") is None
-                else np.asarray(doc["end_speeds"], dtype=float)
-            ),
+            end_speeds=doc.get("end_speeds"),
         )
 
 

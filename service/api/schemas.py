@@ -149,9 +149,8 @@ class DemonstrationsSummary(BaseModel):
         default=None,
         description="Median speed at the demonstrations' last sample over their peak "
         "speed (0: they end at rest). A rhythmic primitive whose demonstrations all start "
-        "(end) at 0.2 or more explains no piece that starts (ends) at rest, below a tenth of "
-        "the piece's peak speed. Null "
-        "for a learned primitive or an older document",
+        "(end) at 0.2 or more explains no piece that starts (ends) at rest, below a tenth "
+        "of the piece's peak speed. Null for a learned primitive or an older document",
     )
     pauses_inside: bool | None = Field(
         default=None,
