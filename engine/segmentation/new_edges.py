@@ -17,7 +17,9 @@ cut costs. A boundary stays where the neighbour is not a discrete library moveme
 fitted within :data:`NEIGHBOUR_MISFIT`, where the recording slows to a dip there
 (:data:`engine.segmentation.cut_prior.DIP_RATIO`: movements that slow down hand over
 there, and paused ones are cut at the pause), and before a neighbour whose fit starts
-part-way into its movement (its movement began before the node already).
+more than :data:`PART_WAY` into its movement (its movement began before the node
+already); a fit at the first phase offset says too little for that, because the blend
+of two co-articulated movements hides the first few percent of the later one.
 
 The opposite happens too: a new piece that takes a whole library movement beside the
 missing one (one piece saves a penalty and a cut, and a new piece's samples all count at
@@ -38,7 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from engine.kinematics import speed_ratio
-from engine.matching.matcher import LibraryMatcher
+from engine.matching.matcher import PHASE_OFFSETS, LibraryMatcher
 from engine.segmentation.cut_prior import DIP_RATIO
 from engine.segmentation.handover import (
     HANDOVER_RADIUS,
@@ -60,6 +62,10 @@ EDGE_LEVEL: float | None = 1.0
 EDGE_RADIUS = HANDOVER_RADIUS
 #: A neighbour whose calibrated misfit is not below this keeps its boundary.
 NEIGHBOUR_MISFIT = 1.0
+#: A next neighbour whose fit starts further than this into its movement (a fraction of
+#: its phase) keeps its boundary: the matcher's first phase offset is still taken as a
+#: start at the node. See docs/decisions.md (new_edges.py, PART_WAY).
+PART_WAY = PHASE_OFFSETS[1]
 #: A known movement is split off a new piece only at a node whose cut cost
 #: (:func:`engine.segmentation.cut_prior.cut_costs`, score-seconds) is below this
 #: (``None``: never). Chosen on seeds 0-9 of Table 2, see docs/decisions.md.
@@ -98,7 +104,7 @@ def widen_new_piece(
     nxt = pieces[at + 1] if at + 1 < len(pieces) else None
     dipped = speed_ratio(matcher.velocity, np.array([new.start, new.end]), params.dt) < DIP_RATIO
     prev = None if dipped[0] or not _neighbour(matcher, prev) else prev
-    nxt = None if dipped[1] or not _neighbour(matcher, nxt) or nxt.phase0 > 0 else nxt
+    nxt = None if dipped[1] or not _neighbour(matcher, nxt) or nxt.phase0 > PART_WAY else nxt
     if prev is None and nxt is None:
         return new
     radius, shortest = int(round(EDGE_RADIUS / params.dt)), params.min_len - 1

@@ -39,6 +39,23 @@ def test_a_learned_movement_keeps_the_overlaps_its_neighbours_took(seed, k, miss
     assert not right_off and cuts_off < 5
 
 
+@pytest.mark.parametrize(
+    ("seed", "k", "missing"), [(27, 14, "squiggle-v"), (33, 14, "squiggle-h")]
+)
+def test_a_neighbour_fitted_from_the_first_phase_offset_still_gives_up_its_overlap(
+    seed, k, missing, monkeypatch
+):
+    """Seeds no constant was chosen on: the library movement after the missing one is
+    fitted from the matcher's first phase offset, which the blend of the two movements
+    explains. Its boundary still moves, and the sequence comes out right; where any
+    part-way start keeps the boundary, the learned movement is cut short."""
+    right, cuts = _right(seed, k, missing)
+    assert right and cuts == 5
+    monkeypatch.setattr(new_edges, "PART_WAY", 0.0)
+    right_strict, cuts_strict = _right(seed, k, missing)
+    assert not right_strict and cuts_strict < 5
+
+
 def _setting(drawing_library, step: int = 10):
     """The first co-articulated sequence of seed 0 with the complete library: matcher,
     a node every ``step`` samples, search parameters and the true boundaries."""
