@@ -39,9 +39,7 @@ def test_a_learned_movement_keeps_the_overlaps_its_neighbours_took(seed, k, miss
     assert not right_off and cuts_off < 5
 
 
-@pytest.mark.parametrize(
-    ("seed", "k", "missing"), [(27, 14, "squiggle-v"), (33, 14, "squiggle-h")]
-)
+@pytest.mark.parametrize(("seed", "k", "missing"), [(27, 14, "squiggle-v"), (33, 14, "squiggle-h")])
 def test_a_neighbour_fitted_from_the_first_phase_offset_still_gives_up_its_overlap(
     seed, k, missing, monkeypatch
 ):
