@@ -3,12 +3,15 @@
 Usage::
 
     python -m benchmarks.long_recording [--json PATH] [--seconds 120] [--service] [--repeats 3]
+        [--phases arms|one]
 
 Data, from :mod:`fixtures.kitchen` at 100 Hz. A 6-DOF primitive is two kitchen movements
 at once, one per arm: kitchen primitive ``i`` (names A-G sorted) with primitive ``i + 3``
 (mod 7), resampled to the first one's number of samples (linear in normalised time), the
 second arm shifted by :data:`ARM_OFFSET`. The library: the 7 of them, each trained by
-``engine.train_primitive`` from 10 demonstrations (seed 0). The recording chains held-out
+``engine.train_primitive`` from 10 demonstrations (seed 0), each arm's DOF a group that
+keeps its own phase in a match (``dof_groups``; ``--phases one``: one phase for all six
+DOF; through the service, the ``dof_groups`` form field). The recording chains held-out
 instances (seed 2000) of randomly drawn 6-DOF primitives with
 :func:`fixtures.sequences.make_sequence` (paper variant; the idea of
 :func:`benchmarks.speed_memory.memory_recording`), cut to exactly ``seconds * 100``
@@ -64,6 +67,8 @@ DT = 0.01
 ARM_OFFSET = np.array([0.0, -0.4, 0.0])
 PARTNER_SHIFT = 3
 COLUMNS = ("left_x", "left_y", "left_z", "right_x", "right_y", "right_z")
+#: A phase per arm (``--phases arms``, the default): ``engine.Primitive.dof_groups``.
+ARM_GROUPS = ((0, 1, 2), (3, 4, 5))
 TRAIN_SEED, N_TRAIN = 0, 10
 TEST_SEED, N_TEST = 2000, 5
 WARM_SECONDS, WARM_SEED = 10.0, 1
@@ -176,9 +181,16 @@ def job_seconds(job: dict[str, Any]) -> float:
 
 
 def through_service(
-    demos: Mapping[str, Sequence[FloatArray]], seq: LabelledSequence, repeats: int
+    demos: Mapping[str, Sequence[FloatArray]],
+    seq: LabelledSequence,
+    repeats: int,
+    groups: tuple[tuple[int, ...], ...] | None = None,
 ) -> dict:
-    """The library trained by upload and ``repeats`` default jobs on the recording."""
+    """The library trained by upload (with ``groups`` as its ``dof_groups``) and
+    ``repeats`` default jobs on the recording."""
+    fields = (
+        {} if groups is None else {"dof_groups": ";".join(",".join(map(str, g)) for g in groups)}
+    )
     workers = max(1, os.cpu_count() or 1)
     complete = next(r for r in ROWS if r.key == "complete")  # the defaults, learning on
     with tempfile.TemporaryDirectory(prefix="dmpseg-long-") as tmp:
@@ -188,7 +200,7 @@ def through_service(
             client.request("POST", "/libraries", json={"name": LIBRARY, "dof": len(COLUMNS)})
             for name, pieces in demos.items():
                 paths = [write_csv(folder / f"{name}-{k}.csv", y) for k, y in enumerate(pieces)]
-                upload_primitive(client, LIBRARY, name, paths)
+                upload_primitive(client, LIBRARY, name, paths, **fields)
             path = write_csv(folder / "long-recording.csv", seq.positions)
             recording_id = client.upload_recording(path)["id"]
             first, first_wall = segment_once(client, recording_id, LIBRARY, complete)
@@ -221,7 +233,8 @@ def format_table(report: dict[str, Any]) -> str:
     d = report["data"]
     lines = [
         f"{d['seconds']:g} s, {d['samples']} samples x {d['n_dof']} DOF at {d['rate_hz']:g} Hz, "
-        f"{d['true_segments']} true segments, library of {d['primitives']} primitives",
+        f"{d['true_segments']} true segments, library of {d['primitives']} primitives "
+        f"({'a phase per arm' if d.get('phases', 'one') == 'arms' else 'one phase'})",
         f"{'path':<9} {'median s':>9} {'min s':>7} {'wall s':>7} {'samples/s':>10} "
         f"{'segments':>8} {'learned':>7} {'cuts <= 0.1 s':>13} {'labels':>9}",
     ]
@@ -255,6 +268,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--seconds", type=float, default=120.0, help="length of the recording")
     parser.add_argument("--service", action="store_true", help="also through the HTTP API")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per path")
+    parser.add_argument(
+        "--phases",
+        choices=["arms", "one"],
+        default="arms",
+        help="arms: each arm keeps its own phase (dof_groups, the default); one: one phase "
+        "for all six DOF",
+    )
     args = parser.parse_args(argv)
     if args.seconds < 2.0 or args.repeats < 1:
         parser.error("--seconds must be at least 2 and --repeats at least 1")
@@ -266,7 +286,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     demos = two_arm_instances(TRAIN_SEED, N_TRAIN)
     t0 = time.perf_counter()
-    library = [engine.train_primitive(list(d), DT, name=k) for k, d in demos.items()]
+    groups = ARM_GROUPS if args.phases == "arms" else None
+    library = [
+        engine.train_primitive(list(d), DT, name=k, dof_groups=groups) for k, d in demos.items()
+    ]
     train_s = time.perf_counter() - t0
     seq = recording(args.seconds)
     report: dict[str, Any] = {
@@ -281,6 +304,7 @@ def main(argv: list[str] | None = None) -> int:
             "labels": list(seq.labels),
             "cuts": list(seq.cuts),
             "train_s": train_s,
+            "phases": args.phases,
         },
         "options": vars(OPTIONS),
         "repeats": args.repeats,
@@ -288,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
         "in_process": in_process(library, seq, args.repeats),
     }
     if args.service:
-        report["service"] = through_service(demos, seq, args.repeats)
+        report["service"] = through_service(demos, seq, args.repeats, groups)
     print(format_table(report))
     if args.json:
         args.json.write_text(json.dumps(report, indent=1, default=str))

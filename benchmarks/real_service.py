@@ -103,12 +103,13 @@ def piece_files(task: Task, fold: int, label: str, folder: Path) -> list[tuple[P
 
 
 def upload_primitive(
-    client: Client, library: str, name: str, paths: Sequence[Path]
+    client: Client, library: str, name: str, paths: Sequence[Path], **fields: str
 ) -> dict[str, Any]:
-    """Train primitive ``name`` of ``library`` from demonstration CSV files; its document."""
+    """Train primitive ``name`` of ``library`` from demonstration CSV files (``fields``:
+    more form fields, such as ``dof_groups``); its document."""
     upload = [("demonstrations", (p.name, p.read_bytes(), "text/csv")) for p in paths]
     return client.request(
-        "POST", f"/libraries/{library}/primitives", files=upload, data={"name": name}
+        "POST", f"/libraries/{library}/primitives", files=upload, data={"name": name, **fields}
     ).json()
 
 

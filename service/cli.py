@@ -118,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="auto: rhythmic when the demonstrations repeat a unit (default); units: a "
         "discrete primitive of the repeated unit",
     )
+    train.add_argument(
+        "--dof-groups",
+        help="groups of DOF indexes that each keep their own phase in a match (two arms), "
+        "e.g. '0,1,2;3,4,5'",
+    )
     _add_reader_arguments(train)
     library.choices["export"].add_argument("-o", "--output", type=Path)
     library.choices["import"].add_argument("file", type=Path)

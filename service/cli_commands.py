@@ -192,6 +192,7 @@ def _train(args: argparse.Namespace, store: Store, reader: dict, settings: Setti
         args.n_basis,
         lib.dof,
         kind=args.kind,
+        dof_groups=args.dof_groups,
     )
     if not outcome["ok"]:
         return _fail(outcome["problem"])

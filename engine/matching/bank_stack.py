@@ -156,6 +156,8 @@ class BankStack:
         "row_cost",
         "offset_mean",
         "offset_inv",
+        "group",
+        "n_group",
     )
 
     def __init__(self, entry: StackEntry, consts: FloatArray, *, learned: bool = True) -> None:
@@ -260,12 +262,15 @@ class BankStack:
         row_cost: FloatArray | None = None,
         offset_mean: FloatArray | None = None,
         offset_inv: FloatArray | None = None,
+        group: NDArray[np.int64] | None = None,
     ) -> None:
         """Add one primitive (with its learned noise, ``delta_g`` prior and priors).
 
         ``row_cost`` (one per row, score-seconds; ``inf`` skips the row) is the
         primitive's duration prior on the grid; ``offset_mean`` and ``offset_inv`` (per
         DOF) its goal-offset prior (:mod:`engine.matching.priors`; default: none).
+        ``group`` (per DOF, ``0 .. k - 1``) gives each of ``k`` groups of DOF its own
+        phase (:attr:`engine.Primitive.dof_groups`; default: one phase for all).
         """
         if not self.compatible(entry):
             raise ValueError("the bank is not on this stack's grid")
@@ -281,6 +286,9 @@ class BankStack:
             raise ValueError(f"row_cost must have shape ({n_rows},), got {rc.shape}")
         om = np.zeros(n_dof) if offset_mean is None else np.asarray(offset_mean, dtype=float)
         oi = np.zeros(n_dof) if offset_inv is None else np.asarray(offset_inv, dtype=float)
+        grp = np.zeros(n_dof, dtype=np.int64) if group is None else np.asarray(group, np.int64)
+        if grp.shape != (n_dof,) or set(grp.tolist()) != set(range(int(grp.max()) + 1)):
+            raise ValueError(f"group must number the {n_dof} DOF 0 .. k - 1, got {grp}")
         t = entry.tables
         key = b""
         if entry.key:
@@ -307,11 +315,15 @@ class BankStack:
             "row_cost": rc,
             "offset_mean": om,
             "offset_inv": oi,
+            "group": grp,
+            "n_group": np.int64(grp.max() + 1),
         }
         for k, v in values.items():
             self._parts[k].append(v)
         if key:  # the stacked arrays hold the row costs too
-            key = hashlib.blake2b(key + rc.tobytes() + om.tobytes() + oi.tobytes(), digest_size=20)
+            key = hashlib.blake2b(
+                key + rc.tobytes() + om.tobytes() + oi.tobytes() + grp.tobytes(), digest_size=20
+            )
             key = key.digest()
         self._keys.append(key)
         self._n += 1

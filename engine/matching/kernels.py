@@ -16,6 +16,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from engine.matching.phase_groups import combine_groups, group_scratch, grouped_best
+
 FloatArray = NDArray[np.float64]
 
 
@@ -138,6 +140,8 @@ def score_pieces(
     row_cost: FloatArray,
     offset_mean: FloatArray,
     offset_inv: FloatArray,
+    group: NDArray[np.int64],
+    n_group: NDArray[np.int64],
     consts: FloatArray,
     p_from: int,
     out_score: FloatArray,
@@ -196,6 +200,13 @@ def score_pieces(
         Goal-offset prior per DOF: mean of ``(g - p0) / extent`` and one over its spread
         (0: no prior on that DOF); its cost ``consts[5] * mean_d z**2 / 2`` score-seconds
         is taken off each fit's score before rows are compared.
+    group : ndarray of int, shape (n_prim, n_dof)
+        Phase group of each DOF (``0 .. n_group[p] - 1``). A primitive with one group
+        fits one row to all its DOF; with several, each group takes its own best row
+        (its own ``tau`` and phase offset: two arms that keep their own timing), and the
+        piece's score, misfit and prior are the DOF-weighted means of the groups'. Its
+        ``out_row`` is the row of its largest group (the first of equal ones).
+    n_group : ndarray of int, shape (n_prim,)
     consts : ndarray, shape (6,)
         ``START_WEIGHT, VELOCITY_PRIOR, GOAL_PRIOR, OFFSET_COST, NOISE_FLOOR,
         OFFSET_WEIGHT`` (see :func:`engine.matching.scoring.model_constants`).
@@ -229,6 +240,10 @@ def score_pieces(
     cum = np.zeros((n_dof, yt.shape[1], n_starts))
     need = np.zeros(yt.shape[1], dtype=np.bool_)
     stops = np.zeros(yt.shape[1], dtype=np.int64)
+    # the best row per phase group of grouped primitives (unused for one group)
+    grouped, g_score, g_row, g_misfit, g_prior, g_tot, g_chi, g_cnt, g_oc = group_scratch(
+        n_starts, n_prim, max_ends, n_group, p_from
+    )
     for p in range(p_from, n_prim):
         for s in range(n_starts):
             for e in range(n_ends[s]):
@@ -337,6 +352,12 @@ def score_pieces(
                     chi_sum = 0.0
                     pen = (offset_cost * phase0[r] + rc) / ((h - 1) * dt)
                     pruned = False
+                    multi = n_group[p] > 1
+                    if multi:
+                        for gg in range(n_group[p]):
+                            g_tot[gg] = 0.0
+                            g_chi[gg] = 0.0
+                            g_cnt[gg] = 0.0
                     for d in range(n_dof):
                         if scaled[p, d]:
                             fg = sf[d] / dg[p, d]
@@ -397,6 +418,16 @@ def score_pieces(
                             sse = yy - (b0 * th[d, 0] + b1 * th[d, 1] + b2 * th[d, 2])
                         if sse < 0.0:
                             sse = 0.0
+                        if multi:  # per phase group, no pruning
+                            gg = group[p, d]
+                            g_cnt[gg] += 1.0
+                            if learned:
+                                c = sse / (h * var)
+                                g_chi[gg] += c
+                                g_tot[gg] += np.log(2.0 * np.pi * var / (scale * scale)) + c
+                            else:
+                                g_tot[gg] += np.log((sse / h + floor) / (scale * scale)) + log_2pie
+                            continue
                         if learned:
                             chi_sum += sse / (h * var)
                             # chi >= 0 for the DOF still to come: stop once this row
@@ -408,6 +439,14 @@ def score_pieces(
                         else:
                             total += np.log((sse / h + floor) / (scale * scale)) + log_2pie
                     if pruned:
+                        continue
+                    if multi:
+                        grouped_best(
+                            p, s, e, r, h, dt, rc, pen, learned, n_dof, group, n_group[p],
+                            factors, idx, zs, th, ext, offset_weight, offset_mean, offset_inv,
+                            g_tot, g_chi, g_cnt, g_oc, g_score, g_row, g_misfit, g_prior,
+                            out_theta,
+                        )  # fmt: skip
                         continue
                     if learned:
                         total = log_var[p, s, e] + chi_sum
@@ -442,3 +481,9 @@ def score_pieces(
                         for d in range(n_dof):
                             for i in range(3):
                                 out_theta[s, p, e, d, i] = th[d, i]
+    if grouped:
+        combine_groups(
+            p_from, n_prim, n_starts, n_ends, n_dof, learned, group, n_group,
+            g_score, g_row, g_misfit, g_prior, out_score, out_row, out_misfit, out_prior,
+            out_theta,
+        )  # fmt: skip

@@ -217,18 +217,17 @@ class LibraryMatcher:
         grid = (self._row_taus, self.max_len, self.dt, self._row_phase0)
         return cached_entry(primitive, *grid, cache=cache and self.memo, cover=self.cover)
 
-    def _append(
-        self, stack: BankStack, entry: StackEntry, primitive: Primitive, index: int
-    ) -> None:
+    def _append(self, stack: BankStack, entry: StackEntry, prim: Primitive, index: int) -> None:
         """Append the primitive at ``index`` of :attr:`primitives` to ``stack``."""
         stack.append(
             entry,
-            noise=primitive.noise if self.learned_noise else None,
-            anchored=~primitive.scaled,
-            anchor=primitive.delta_g,
+            noise=prim.noise if self.learned_noise else None,
+            anchored=~prim.scaled,
+            anchor=prim.delta_g,
             row_cost=self._row_costs[index],
             offset_mean=self._offsets[index][0],
             offset_inv=self._offsets[index][1],
+            group=prim.phase_group,  # each group of DOF its own phase
         )
 
     def _stack(self, s_i: int) -> BankStack:

@@ -301,6 +301,8 @@ def _fit_batch(
             arr["row_cost"] if row_cost is None else row_cost,
             arr["offset_mean"],
             arr["offset_inv"],
+            arr["group"],
+            arr["n_group"],
             stack.consts,
             int(p_from),
             score,

@@ -278,6 +278,10 @@ class Primitive:
         A point-to-point DMP (eq. 1), or a rhythmic one (:mod:`engine.primitives.rhythmic`):
         then ``weights`` is its limit cycle's shape on the von Mises basis, ``duration``
         its period, ``goal`` the centre of its oscillation, and ``delta_g`` is 0.
+    dof_groups : tuple of tuple of int, or None
+        Groups of DOF that each keep their own phase in a match (two arms moving at
+        once, each with its own timing): every DOF in exactly one group, at least two
+        groups; a discrete primitive only. ``None``: one phase for all DOF.
     """
 
     name: str
@@ -298,6 +302,7 @@ class Primitive:
     extra: dict[str, Any] = field(default_factory=dict)
     demonstrations: Demonstrations | None = None
     kind: str = "discrete"
+    dof_groups: tuple[tuple[int, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         w = np.asarray(self.weights, dtype=float)
@@ -347,6 +352,17 @@ class Primitive:
             )
         if self.kind not in ("discrete", "rhythmic"):
             raise InvalidPrimitiveError(f"kind must be 'discrete' or 'rhythmic', got {self.kind!r}")
+        if self.dof_groups is not None:
+            groups = tuple(tuple(int(d) for d in g) for g in self.dof_groups)
+            flat = sorted(d for g in groups for d in g)
+            if len(groups) < 2 or any(not g for g in groups) or flat != list(range(n_dof)):
+                raise InvalidPrimitiveError(
+                    f"dof_groups must split the {n_dof} DOF into two or more groups, each "
+                    f"DOF in one, got {self.dof_groups}"
+                )
+            if self.kind != "discrete":
+                raise InvalidPrimitiveError("dof_groups apply to discrete primitives only")
+            object.__setattr__(self, "dof_groups", groups)
         if self.origin not in ("demonstrations", "learned", "imported"):
             raise InvalidPrimitiveError(
                 f"origin must be 'demonstrations', 'learned' or 'imported', got {self.origin!r}"
@@ -366,6 +382,14 @@ class Primitive:
     def rhythmic(self) -> bool:
         """Whether the primitive is rhythmic (a limit cycle) rather than discrete."""
         return self.kind == "rhythmic"
+
+    @property
+    def phase_group(self) -> NDArray[np.int64]:
+        """Phase group of each DOF (all 0 without :attr:`dof_groups`), shape (n_dof,)."""
+        group = np.zeros(self.n_dof, dtype=np.int64)
+        for i, g in enumerate(self.dof_groups or ()):
+            group[list(g)] = i
+        return group
 
     @property
     def tau(self) -> float:
@@ -399,6 +423,8 @@ class Primitive:
         }
         if self.demonstrations is not None:
             doc["demonstrations"] = self.demonstrations.to_dict()
+        if self.dof_groups is not None:
+            doc["dof_groups"] = [list(g) for g in self.dof_groups]
         return doc
 
     @classmethod
@@ -448,6 +474,11 @@ class Primitive:
                 alpha_x=float(doc.get("alpha_x", 4.605170185988091)),
                 origin=str(doc.get("origin", "imported")),
                 kind=str(doc.get("kind", "discrete")),
+                dof_groups=(
+                    tuple(tuple(int(d) for d in g) for g in doc["dof_groups"])
+                    if doc.get("dof_groups") is not None
+                    else None
+                ),
                 demonstrations=(
                     Demonstrations.from_dict(doc["demonstrations"])
                     if doc.get("demonstrations") is not None

@@ -173,6 +173,7 @@ def train_primitive(
     template_index: int = 0,
     origin: str = "demonstrations",
     kind: str = "auto",
+    dof_groups: Sequence[Sequence[int]] | None = None,
 ) -> Primitive:
     """Train a primitive from one or more demonstrations.
 
@@ -199,6 +200,11 @@ def train_primitive(
         discrete; ``"discrete"``: each demonstration is one movement; ``"rhythmic"`` and
         ``"units"``: they must repeat a unit
         (:class:`~engine.errors.InvalidTrajectoryError` if none is found).
+    dof_groups : sequence of sequence of int, optional
+        Groups of DOF that keep their own phase in a match
+        (:attr:`~engine.primitives.primitive.Primitive.dof_groups`): two arms, each with
+        its own timing. A discrete primitive only: with them a repeated unit trains a
+        discrete primitive of the unit (``kind="units"``).
 
     Returns
     -------
@@ -223,7 +229,9 @@ def train_primitive(
     units = split_repeated(demos, dt) if kind != "discrete" else None
     if units is None and kind in ("rhythmic", "units"):
         raise InvalidTrajectoryError("the demonstrations repeat no unit that could be found")
-    if units is not None and kind in ("auto", "rhythmic"):
+    if dof_groups is not None and kind == "rhythmic":
+        raise InvalidTrajectoryError("dof_groups apply to discrete primitives only")
+    if units is not None and kind in ("auto", "rhythmic") and dof_groups is None:
         try:
             rhythmic = _train_rhythmic(
                 demos, dt, name=name, key=key, origin=origin, template_index=template_index
@@ -275,7 +283,8 @@ def train_primitive(
         held = held_out_residual(demos, groups, residual)
     if held is not None:
         stats = replace(stats, held_out=np.sqrt(held))
-    prim = prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats)
+    groups = None if dof_groups is None else tuple(tuple(g) for g in dof_groups)
+    prim = prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats, dof_groups=groups)
     return _with_sources(prim, originals, dt)
 
 

@@ -110,6 +110,22 @@ def inspect_recording(data: bytes, reader: dict[str, Any]) -> Outcome:
     return _guarded(work)
 
 
+def parse_dof_groups(text: str) -> tuple[tuple[int, ...], ...]:
+    """``"0,1,2;3,4,5"``: groups of DOF indexes (split by ``;``), each keeping its own phase.
+
+    Raises
+    ------
+    ValueError
+        If a group holds something other than integers.
+    """
+    try:
+        return tuple(tuple(int(d) for d in g.split(",")) for g in text.split(";") if g.strip())
+    except ValueError:
+        raise ValueError(
+            f"dof_groups must be DOF indexes, groups split by ';', e.g. '0,1,2;3,4,5', got {text!r}"
+        ) from None
+
+
 def train_from_files(
     files: list[tuple[str, bytes]],
     reader: dict[str, Any],
@@ -117,12 +133,14 @@ def train_from_files(
     n_basis: int,
     dof: int | None,
     kind: str = "auto",
+    dof_groups: str | tuple[tuple[int, ...], ...] | None = None,
 ) -> Outcome:
     """Train one primitive from demonstration files; returns ``parameters``.
 
     Demonstrations recorded at different rates are resampled to the first one's rate.
-    ``kind`` is :func:`engine.train_primitive`'s: ``auto`` trains a rhythmic primitive
-    when the demonstrations repeat a unit.
+    ``kind`` and ``dof_groups`` are :func:`engine.train_primitive`'s: ``auto`` trains a
+    rhythmic primitive when the demonstrations repeat a unit; ``dof_groups`` may also be
+    the text :func:`parse_dof_groups` reads.
     """
 
     def work() -> Outcome:
@@ -137,8 +155,9 @@ def train_from_files(
             _check_dof(trajectory.n_dof, dof, f"demonstration {filename!r}")
             demos.append(trajectory.positions)
             warnings.extend(f"{filename}: {w}" for w in trajectory.warnings)
+        groups = parse_dof_groups(dof_groups) if isinstance(dof_groups, str) else dof_groups
         primitive = engine.train_primitive(
-            demos, 1.0 / float(rate), name=name, n_basis=n_basis, kind=kind
+            demos, 1.0 / float(rate), name=name, n_basis=n_basis, kind=kind, dof_groups=groups
         )
         return {"parameters": primitive.to_dict(), "warnings": warnings}
 

@@ -227,3 +227,20 @@ async def test_a_recording_with_circles_segments_into_rhythmic_segments_and_plot
     assert plot.status_code == 200 and png_size(plot.content)[0] > 100
     table = await library.get(f"/segmentations/{job['id']}/segments.csv")
     assert table.status_code == 200 and len(table.text.splitlines()) == len(segments) + 1
+
+
+async def test_dof_groups_train_a_primitive_whose_groups_keep_their_own_phase(
+    library: httpx.AsyncClient,
+) -> None:
+    """dof_groups=0;1 is stored in the parameters; groups that leave a DOF out, and text
+    that is not DOF indexes, are 422 problems naming the problem."""
+    response = await _train(library, "line", line_csvs(3), dof_groups="0;1", kind="discrete")
+    assert response.status_code == 201, response.text
+    assert response.json()["parameters"]["dof_groups"] == [[0], [1]]
+    partial = await _train(library, "x", line_csvs(3), dof_groups="0", kind="discrete")
+    assert partial.status_code == 422
+    assert partial.headers["content-type"] == "application/problem+json"
+    assert "dof_groups" in partial.json()["detail"]
+    malformed = await _train(library, "y", line_csvs(3), dof_groups="left;right")
+    assert malformed.status_code == 422
+    assert ["body", "dof_groups"] in [e["loc"] for e in malformed.json()["errors"]]

@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from fastapi import APIRouter, Query, Request, Response, status
 from fastapi.exceptions import RequestValidationError
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field, ValidationError, field_validator
 from starlette.datastructures import UploadFile
 
 from engine import Demonstrations, InvalidPrimitiveError
@@ -53,6 +53,7 @@ class TrainingForm(BaseModel):
     name: str = Field(min_length=1, max_length=100)
     n_basis: int = Field(default=20, ge=2, le=200)
     kind: Literal["auto", "discrete", "rhythmic", "units"] = "auto"
+    dof_groups: tuple[tuple[int, ...], ...] | None = None
     topic: str | None = None
     body: str | None = None
     columns: str | None = None
@@ -60,6 +61,11 @@ class TrainingForm(BaseModel):
     max_gap: float | None = Field(default=None, ge=0, le=MAX_SECONDS)
     split: bool | None = None
     time_range: str | None = None
+
+    @field_validator("dof_groups", mode="before")
+    @classmethod
+    def _groups(cls, text: Any) -> Any:
+        return tasks.parse_dof_groups(text) if isinstance(text, str) else text
 
 
 def demonstrations_summary(parameters: dict[str, Any]) -> DemonstrationsSummary | None:
@@ -145,6 +151,11 @@ _CREATE_BODY: dict[str, Any] = {
                             "description": "auto: rhythmic when the demonstrations repeat a "
                             "unit; units: a discrete primitive of the unit",
                         },
+                        "dof_groups": {
+                            "type": "string",
+                            "description": "groups of DOF indexes that each keep their own "
+                            "phase in a match (two arms), e.g. '0,1,2;3,4,5'",
+                        },
                         "topic": {"type": "string"},
                         "body": {"type": "string"},
                         "columns": {"type": "string", "description": "comma-separated"},
@@ -228,7 +239,9 @@ async def _train(
         )
     uploads = [(f.filename or f"demonstration-{i}", await f.read()) for i, f in enumerate(files)]
     try:
-        chosen = reader_options(**parsed.model_dump(exclude={"name", "n_basis", "kind"}))
+        chosen = reader_options(
+            **parsed.model_dump(exclude={"name", "n_basis", "kind", "dof_groups"})
+        )
     except OptionError as exc:
         raise option_error(exc) from exc
     reader = {**chosen, "max_bytes": max_bytes}
@@ -241,6 +254,7 @@ async def _train(
             parsed.n_basis,
             library.dof,
             parsed.kind,
+            parsed.dof_groups,
         )
     except WorkerCrashedError as exc:
         raise ApiProblem(
