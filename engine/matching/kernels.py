@@ -440,19 +440,13 @@ def score_pieces(
                             total += np.log((sse / h + floor) / (scale * scale)) + log_2pie
                     if pruned:
                         continue
-                    if multi:
-                        grouped_best(
-                            p, s, e, r, h, dt, rc, pen, learned, n_dof, group, n_group[p],
-                            factors, idx, zs, th, ext, offset_weight, offset_mean, offset_inv,
-                            g_tot, g_chi, g_cnt, g_oc, g_score, g_row, g_misfit, g_prior,
-                            out_theta,
-                        )  # fmt: skip
-                        continue
-                    if learned:
-                        total = log_var[p, s, e] + chi_sum
-                    score = -0.5 * (total / n_dof) - pen
-                    if score <= out_score[s, p, e]:
-                        continue  # the goal-offset prior only lowers it further
+                    score = -np.inf  # a grouped primitive's groups are compared below
+                    if not multi:
+                        if learned:
+                            total = log_var[p, s, e] + chi_sum
+                        score = -0.5 * (total / n_dof) - pen
+                        if score <= out_score[s, p, e]:
+                            continue  # the goal-offset prior only lowers it further
                     for d in range(n_dof):
                         if factors[p, idx, d, 0] == 1.0:
                             t2 = zs[d, 2] * factors[p, idx, d, 6]
@@ -463,6 +457,13 @@ def score_pieces(
                             th[d, 0] = t0
                             th[d, 1] = t1
                             th[d, 2] = t2
+                    if multi:
+                        grouped_best(
+                            p, s, e, r, h, dt, rc, pen, learned, n_dof, group, n_group[p], th,
+                            ext, offset_weight, offset_mean, offset_inv, g_tot, g_chi, g_cnt,
+                            g_oc, g_score, g_row, g_misfit, g_prior, out_theta,
+                        )  # fmt: skip
+                        continue
                     oc = 0.0
                     if offset_weight > 0.0:
                         for d in range(n_dof):

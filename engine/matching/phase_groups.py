@@ -40,21 +40,12 @@ def group_scratch(n_starts, n_prim, max_ends, n_group, p_from):
 
 @njit(cache=True, nogil=True)
 def grouped_best(
-    p, s, e, r, h, dt, rc, pen, learned, n_dof, group, ng, factors, idx, zs, th, ext,
-    offset_weight, offset_mean, offset_inv, g_tot, g_chi, g_cnt, g_oc, g_score, g_row,
-    g_misfit, g_prior, out_theta,
+    p, s, e, r, h, dt, rc, pen, learned, n_dof, group, ng, th, ext, offset_weight,
+    offset_mean, offset_inv, g_tot, g_chi, g_cnt, g_oc, g_score, g_row, g_misfit, g_prior,
+    out_theta,
 ):  # fmt: skip
-    """Row ``r`` against the best row so far of each phase group of primitive ``p``."""
-    for d in range(n_dof):
-        if factors[p, idx, d, 0] == 1.0:
-            t2 = zs[d, 2] * factors[p, idx, d, 6]
-            t1 = (zs[d, 1] - factors[p, idx, d, 3] * t2) * factors[p, idx, d, 5]
-            t0 = (zs[d, 0] - factors[p, idx, d, 1] * t1 - factors[p, idx, d, 2] * t2) * (
-                factors[p, idx, d, 4]
-            )
-            th[d, 0] = t0
-            th[d, 1] = t1
-            th[d, 2] = t2
+    """Row ``r`` (its ``theta`` of every DOF in ``th``) against the best row so far of
+    each phase group of primitive ``p``."""
     for gg in range(ng):
         g_oc[gg] = 0.0
     if offset_weight > 0.0:

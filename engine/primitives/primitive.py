@@ -474,11 +474,7 @@ class Primitive:
                 alpha_x=float(doc.get("alpha_x", 4.605170185988091)),
                 origin=str(doc.get("origin", "imported")),
                 kind=str(doc.get("kind", "discrete")),
-                dof_groups=(
-                    tuple(tuple(int(d) for d in g) for g in doc["dof_groups"])
-                    if doc.get("dof_groups") is not None
-                    else None
-                ),
+                dof_groups=doc.get("dof_groups"),  # checked and converted on creation
                 demonstrations=(
                     Demonstrations.from_dict(doc["demonstrations"])
                     if doc.get("demonstrations") is not None

@@ -283,8 +283,9 @@ def train_primitive(
         held = held_out_residual(demos, groups, residual)
     if held is not None:
         stats = replace(stats, held_out=np.sqrt(held))
-    groups = None if dof_groups is None else tuple(tuple(g) for g in dof_groups)
-    prim = prim.with_(noise=np.maximum(noise, MIN_NOISE), demonstrations=stats, dof_groups=groups)
+    prim = prim.with_(
+        noise=np.maximum(noise, MIN_NOISE), demonstrations=stats, dof_groups=dof_groups
+    )
     return _with_sources(prim, originals, dt)
 
 
